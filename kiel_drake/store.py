@@ -8,7 +8,8 @@ File format: UTF-8 JSON ::
     {"format": "kiel_drake", "kind": "<kind>", "version": <int>,
      "sha256": "<hex of the canonical payload text>", "payload": {...}}
 
-numpy arrays inside the payload are stored as ``{"__ndarray__": [...], "dtype": ..., "shape": ...}``.
+numpy arrays inside the payload are stored as
+``{"__ndarray__": [...], "dtype": ..., "shape": ...}``.
 A write goes to a temporary file in the target folder, is flushed and fsync'ed, and then
 replaces the target with :func:`os.replace`, so a crash never leaves half a file and never
 destroys the previous version. A truncated, corrupted, foreign or newer file raises

@@ -1,0 +1,380 @@
+"""The RX90 station (report §1.3, Fig. 1): plant, scene graph, renderer, cameras, controllers.
+
+A scenario file (YAML, read with ``pydrake.common.yaml.yaml_load_typed`` into
+:class:`Scenario`) names the model directives, the cameras (Drake ``CameraConfig``), the time
+step and the flat scene objects. :func:`build_station` turns it into one Diagram::
+
+                       ┌──────────────────────────┐
+    rx90.position ────→│                          │──→ rx90.state
+    gripper.position ─→│         station          │──→ gripper.state
+                       │ (MultibodyPlant +        │──→ <camera>.rgba   (one per camera)
+                       │  SceneGraph + VTK +      │──→ body_poses      (for measuring only)
+                       │  cameras + controllers)  │──→ contact_results
+                       └──────────────────────────┘
+
+Joint-level control: the plant is discrete (SAP), and every arm and finger actuator carries
+PD gains (``PdControllerGains``), so the plant integrates the PD law implicitly. That stays
+stable with stiff gains at a 2 ms step, which an explicit InverseDynamicsController would not
+without a smaller step and a slower simulation. A gravity-compensation feed-forward
+(``InverseDynamics`` in ``kGravityCompensation`` mode on a plant of arm and gripper alone) is
+added to the actuation, so position errors under the arm's own 110 kg stay sub-millimetre.
+The desired velocities come from a ``StateInterpolatorWithDiscreteDerivative``.
+
+``rx90.position`` (6): desired joint angles. ``gripper.position`` (1): desired opening (m,
+0–0.08). ``rx90.state`` (12): measured q, v. ``gripper.state`` (2): measured opening and its
+rate. ``body_poses`` is for measuring results only and is never wired into a control loop.
+"""
+
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
+    AddContactMaterial,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    ProximityProperties,
+    Role,
+)
+from pydrake.lcm import DrakeLcm
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import (
+    ModelDirective,
+    ModelDirectives,
+    Parser,
+    ProcessModelDirectives,
+)
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
+from pydrake.systems.sensors import ApplyCameraConfig, CameraConfig
+
+from kiel_drake.robot.objects import FlatObjectSpec
+from kiel_drake.robot.package import add_package, models_dir
+
+__all__ = [
+    "ScenarioError",
+    "SceneObject",
+    "Scenario",
+    "load_scenario",
+    "build_station",
+    "default_scenario_path",
+    "ARM_GAINS",
+    "FINGER_GAINS",
+    "GRIPPER_MAX_OPENING",
+]
+
+#: (kp, kd) per arm joint: stiff enough for sub-millimetre tracking, critically damped-ish.
+ARM_GAINS = ((1.5e5, 3.0e3), (1.5e5, 3.0e3), (8.0e4, 1.5e3), (8.0e3, 80.0), (8.0e3, 80.0),
+             (3.0e3, 20.0))
+#: (kp, kd) of the finger drive (the right finger mimics the left): commanded shut, 600 N/m
+#: squeezes a 40 mm block with about 12 N per finger, enough to hold 0.2 kg by friction.
+FINGER_GAINS = (600.0, 10.0)
+GRIPPER_MAX_OPENING = 0.08
+
+
+class ScenarioError(ValueError):
+    """A scenario file is missing or malformed."""
+
+
+@dataclass
+class SceneObject:
+    """A flat object lying on the table.
+
+    ``shape`` names an outline in :data:`kiel_drake.vision.shapes.SHAPES`; alternatively
+    ``outline`` gives one explicitly (m, counter-clockwise). ``pose`` is (x, y, yaw) on the
+    table top in world coordinates (m, m, rad); ``scale`` scales the outline.
+    """
+
+    name: str = ""
+    shape: str = ""
+    outline: list[list[float]] = field(default_factory=list)
+    pose: list[float] = field(default_factory=lambda: [0.6, 0.0, 0.0])
+    scale: float = 1.0
+    height: float = 0.02
+    color: list[float] = field(default_factory=lambda: [0.92, 0.9, 0.85, 1.0])
+    z: float = 0.0
+
+    def spec(self) -> FlatObjectSpec:
+        if self.outline:
+            outline = np.asarray(self.outline, dtype=float)
+        elif self.shape:
+            from kiel_drake.vision.shapes import SHAPES
+
+            if self.shape not in SHAPES:
+                raise ScenarioError(
+                    f"object '{self.name}': unknown shape '{self.shape}' "
+                    f"(known: {', '.join(sorted(SHAPES))})"
+                )
+            outline = np.asarray(SHAPES[self.shape], dtype=float)
+        else:
+            raise ScenarioError(f"object '{self.name}' needs a shape or an outline")
+        return FlatObjectSpec(self.name, outline * self.scale, self.height)
+
+
+@dataclass
+class Scenario:
+    """Everything the station is built from (see ``models/scenarios/table.yaml``)."""
+
+    directives: list[ModelDirective] = field(default_factory=list)
+    cameras: list[CameraConfig] = field(default_factory=list)
+    time_step: float = 0.002
+    table_height: float = 0.0
+    q0: list[float] = field(default_factory=lambda: [0.0] * 6)
+    gripper_opening0: float = 0.06
+    objects: list[SceneObject] = field(default_factory=list)
+
+
+def default_scenario_path(name: str = "table") -> Path:
+    """Path of a scenario shipped in ``models/scenarios``."""
+    return models_dir() / "scenarios" / f"{name}.yaml"
+
+
+def load_scenario(path: str | Path | None = None, *, text: str | None = None) -> Scenario:
+    """Read a scenario from a YAML file (or ``text``); raises :class:`ScenarioError` if bad."""
+    if text is None:
+        path = Path(path) if path is not None else default_scenario_path()
+        if not path.is_file():
+            raise ScenarioError(f"scenario file not found: {path}")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise ScenarioError(f"cannot read scenario file {path}: {err}") from None
+    where = str(path) if path is not None else "scenario text"
+    if not text.strip():
+        raise ScenarioError(f"{where}: the scenario is empty")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text)
+    except Exception as err:  # yaml_load_typed raises RuntimeError with a long message
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ScenarioError(f"{where}: malformed scenario: {first}") from None
+    _validate(scenario, where)
+    return scenario
+
+
+def _validate(scenario: Scenario, where: str) -> None:
+    if not scenario.directives:
+        raise ScenarioError(f"{where}: no model directives")
+    if not (0 < scenario.time_step <= 0.01):
+        raise ScenarioError(f"{where}: time_step must lie in (0, 0.01] s, got {scenario.time_step}")
+    if len(scenario.q0) != 6:
+        raise ScenarioError(f"{where}: q0 needs 6 joint angles, got {len(scenario.q0)}")
+    names = [c.name for c in scenario.cameras]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"{where}: camera names must be unique, got {names}")
+    seen = set()
+    for obj in scenario.objects:
+        if not obj.name or obj.name in seen:
+            raise ScenarioError(f"{where}: every object needs a unique name, got '{obj.name}'")
+        seen.add(obj.name)
+        if len(obj.pose) != 3:
+            raise ScenarioError(f"{where}: object '{obj.name}' pose must be [x, y, yaw]")
+
+
+def _contact_properties(friction: float = 1.0) -> ProximityProperties:
+    """Compliant-hydroelastic contact: a patch, not one point, so blocks lie flat and grasps
+    hold."""
+    props = ProximityProperties()
+    AddCompliantHydroelasticProperties(resolution_hint=0.01, hydroelastic_modulus=1e7,
+                                       properties=props)
+    AddContactMaterial(
+        dissipation=3.0,
+        friction=CoulombFriction(friction, friction),
+        properties=props,
+    )
+    return props
+
+
+def add_flat_object(plant: MultibodyPlant, obj: SceneObject, table_height: float) -> None:
+    """Add ``obj`` to ``plant`` as a free body with its default pose on the table."""
+    spec = obj.spec()
+    instance = plant.AddModelInstance(obj.name)
+    body = plant.AddRigidBody(obj.name, instance, spec.spatial_inertia())
+    plant.RegisterVisualGeometry(
+        body, RigidTransform(), spec.visual_mesh(), f"{obj.name}_visual", np.asarray(obj.color)
+    )
+    for k, piece in enumerate(spec.collision_pieces()):
+        plant.RegisterCollisionGeometry(
+            body, RigidTransform(), piece, f"{obj.name}_collision{k}", _contact_properties()
+        )
+    x, y, yaw = obj.pose
+    plant.SetDefaultFloatingBaseBodyPose(
+        body, RigidTransform(RollPitchYaw(0, 0, yaw), [x, y, table_height + obj.z])
+    )
+
+
+def _apply_gains(plant: MultibodyPlant, instance, gains) -> None:
+    actuators = [
+        plant.get_joint_actuator(index)
+        for index in plant.GetJointActuatorIndices()
+        if plant.get_joint_actuator(index).model_instance() == instance
+    ]
+    for actuator, (kp, kd) in zip(actuators, gains, strict=True):
+        actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
+
+
+def _make_control_plant(time_step: float) -> MultibodyPlant:
+    """Arm and gripper alone, for the gravity-compensation feed-forward."""
+    plant = MultibodyPlant(time_step)
+    parser = Parser(plant)
+    add_package(parser)
+    ProcessModelDirectives(
+        ModelDirectives(
+            directives=yaml_load_typed(
+                schema=ModelDirectives,
+                filename=str(models_dir() / "scenes" / "rx90_with_gripper.dmd.yaml"),
+            ).directives
+        ),
+        plant,
+        parser,
+    )
+    plant.Finalize()
+    return plant
+
+
+
+class GravityCompensation(LeafSystem):
+    """Generalized forces cancelling gravity on the arm and gripper (no scene objects).
+
+    ::
+
+                          ┌─────────────────────┐
+        rx90.state ──────→│ GravityCompensation │──→ rx90.torque
+        gripper.state ───→│                     │──→ gripper.force
+                          └─────────────────────┘
+
+    Holds its own plant of arm and gripper (Drake's ``InverseDynamics`` would need that plant
+    to outlive it, which a Python-built diagram cannot promise).
+    """
+
+    def __init__(self, control_plant: MultibodyPlant):
+        super().__init__()
+        self._plant = control_plant
+        self._context = control_plant.CreateDefaultContext()
+        self.DeclareVectorInputPort("rx90.state", 12)
+        self.DeclareVectorInputPort("gripper.state", 4)
+        self.DeclareVectorOutputPort("rx90.torque", 6, self._calc_arm)
+        self.DeclareVectorOutputPort("gripper.force", 1, self._calc_fingers)
+
+    def _tau(self, context) -> np.ndarray:
+        arm = self.get_input_port(0).Eval(context)
+        fingers = self.get_input_port(1).Eval(context)
+        self._plant.SetPositions(self._context, np.concatenate([arm[:6], fingers[:2]]))
+        return -self._plant.CalcGravityGeneralizedForces(self._context)
+
+    def _calc_arm(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._tau(context)[:6])
+
+    def _calc_fingers(self, context, output: BasicVector) -> None:
+        # One drive moves both fingers (mimic joint): it carries both fingers' loads.
+        output.SetFromVector([self._tau(context)[6:].sum()])
+
+
+def build_station(
+    scenario: Scenario, *, meshcat=None, name: str = "station"
+) -> Diagram:
+    """Build the station Diagram described by ``scenario`` (ports: see the module docstring)."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap"),
+        builder,
+    )
+    plant.set_name("plant")
+    parser = Parser(plant)
+    add_package(parser)
+    try:
+        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
+    except Exception as err:
+        raise ScenarioError(f"model directives failed: {str(err).splitlines()[0]}") from None
+    for obj in scenario.objects:
+        add_flat_object(plant, obj, scenario.table_height)
+    rx90 = plant.GetModelInstanceByName("rx90")
+    gripper = plant.GetModelInstanceByName("gripper")
+    _apply_gains(plant, rx90, ARM_GAINS)
+    _apply_gains(plant, gripper, (FINGER_GAINS,))
+    plant.Finalize()
+
+    q0 = np.asarray(scenario.q0, dtype=float)
+    plant.SetDefaultPositions(rx90, q0)
+    half = 0.5 * float(np.clip(scenario.gripper_opening0, 0.0, GRIPPER_MAX_OPENING))
+    plant.SetDefaultPositions(gripper, [half, half])
+
+    # Desired states from desired positions.
+    arm_interp = builder.AddNamedSystem(
+        "rx90.interpolator",
+        StateInterpolatorWithDiscreteDerivative(
+            6, scenario.time_step, suppress_initial_transient=True
+        ),
+    )
+    builder.Connect(arm_interp.get_output_port(), plant.get_desired_state_input_port(rx90))
+    builder.ExportInput(arm_interp.get_input_port(), "rx90.position")
+
+    opening_to_fingers = builder.AddNamedSystem("gripper.split", MatrixGain(np.array([[0.5]])))
+    finger_interp = builder.AddNamedSystem(
+        "gripper.interpolator",
+        StateInterpolatorWithDiscreteDerivative(
+            1, scenario.time_step, suppress_initial_transient=True
+        ),
+    )
+    builder.Connect(opening_to_fingers.get_output_port(), finger_interp.get_input_port())
+    builder.Connect(finger_interp.get_output_port(), plant.get_desired_state_input_port(gripper))
+    builder.ExportInput(opening_to_fingers.get_input_port(), "gripper.position")
+
+    # Gravity compensation feed-forward on a plant of arm + gripper alone.
+    gravity = builder.AddNamedSystem(
+        "gravity_compensation", GravityCompensation(_make_control_plant(scenario.time_step))
+    )
+    builder.Connect(plant.get_state_output_port(rx90), gravity.GetInputPort("rx90.state"))
+    builder.Connect(plant.get_state_output_port(gripper), gravity.GetInputPort("gripper.state"))
+    builder.Connect(gravity.GetOutputPort("rx90.torque"), plant.get_actuation_input_port(rx90))
+    builder.Connect(
+        gravity.GetOutputPort("gripper.force"), plant.get_actuation_input_port(gripper)
+    )
+
+    # Measured state.
+    builder.ExportOutput(plant.get_state_output_port(rx90), "rx90.state")
+    finger_state = builder.AddNamedSystem(
+        "gripper.state_to_opening", MatrixGain(np.array([[1.0, 1.0, 0, 0], [0, 0, 1.0, 1.0]]))
+    )
+    builder.Connect(plant.get_state_output_port(gripper), finger_state.get_input_port())
+    builder.ExportOutput(finger_state.get_output_port(), "gripper.state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+
+    # Cameras. Image messages go to an in-memory LCM so nothing leaves this process.
+    lcm = DrakeLcm("memq://")
+    for config in scenario.cameras:
+        config = copy.deepcopy(config)
+        config.depth = False
+        config.label = False
+        try:
+            ApplyCameraConfig(config=config, builder=builder, plant=plant,
+                              scene_graph=scene_graph, lcm=lcm)
+        except Exception as err:
+            raise ScenarioError(f"camera '{config.name}': {str(err).splitlines()[0]}") from None
+        sensor = builder.GetSubsystemByName(f"rgbd_sensor_{config.name}")
+        builder.ExportOutput(sensor.GetOutputPort("color_image"), f"{config.name}.rgba")
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
+
+
+def station_plant(station: Diagram) -> MultibodyPlant:
+    """The MultibodyPlant inside a station (for setting poses and measuring results)."""
+    return station.GetSubsystemByName("plant")

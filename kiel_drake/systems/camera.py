@@ -1,0 +1,121 @@
+"""GreyCamera: the report's grey-level SONY cameras (§1.3, §3.4, §4.2) from Drake's RGBA images.
+
+Converts the RGBA colour image of a Drake ``RgbdSensor`` to a grey uint8 image (ITU-R 601
+luma, as ``cv2.cvtColor``), optionally applies radial lens distortion (OpenCV's model with
+k1, k2; barrel distortion for the wide-angle lens of §4.3 has k1 < 0) and additive Gaussian
+noise from a seeded generator.
+
+::
+
+                   ┌────────────┐
+    rgba_image ───→│ GreyCamera │──→ grey_image
+                   └────────────┘
+
+``grey_image`` is an abstract port carrying an ``(H, W)`` uint8 numpy array. The output is a
+pure function of the input (plus the noise stream, advanced once per new input image), so it
+is recomputed only when the upstream camera publishes a new frame.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
+
+__all__ = ["GreyCamera", "rgba_to_grey", "distortion_maps"]
+
+
+def rgba_to_grey(rgba: np.ndarray) -> np.ndarray:
+    """Grey uint8 image of an (H, W, 4) or (H, W, 3) uint8 colour image."""
+    rgba = np.asarray(rgba)
+    if rgba.dtype != np.uint8 or rgba.ndim != 3 or rgba.shape[2] not in (3, 4):
+        raise ValueError(
+            f"expected an (H, W, 4) uint8 RGBA image, got {rgba.dtype} of shape {rgba.shape}"
+        )
+    code = cv2.COLOR_RGBA2GRAY if rgba.shape[2] == 4 else cv2.COLOR_RGB2GRAY
+    return cv2.cvtColor(np.ascontiguousarray(rgba), code)
+
+
+def distortion_maps(
+    width: int, height: int, focal: float, k1: float, k2: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Remap tables that turn an ideal pinhole image into one seen through a radial lens.
+
+    For each pixel of the distorted output, the source pixel in the ideal image is found by
+    undistorting its position (``cv2.undistortPoints`` with the same intrinsics), so that a
+    world point projecting to x_u in the ideal image appears at x_d = x_u (1 + k1 r² + k2 r⁴)
+    in the output, r measured in normalised coordinates.
+    """
+    if width <= 0 or height <= 0 or focal <= 0:
+        raise ValueError("width, height and focal must be positive")
+    K = np.array([[focal, 0, (width - 1) / 2.0], [0, focal, (height - 1) / 2.0], [0, 0, 1.0]])
+    dist = np.array([k1, k2, 0.0, 0.0, 0.0])
+    u, v = np.meshgrid(np.arange(width, dtype=np.float32), np.arange(height, dtype=np.float32))
+    pts = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+    ideal = cv2.undistortPoints(pts, K, dist, P=K).reshape(height, width, 2)
+    return ideal[..., 0].astype(np.float32), ideal[..., 1].astype(np.float32)
+
+
+class GreyCamera(LeafSystem):
+    """RGBA → grey uint8, with optional radial distortion (k1, k2) and Gaussian noise.
+
+    Parameters
+    ----------
+    width, height:
+        Image size; needed only for distortion (the maps are built once).
+    focal:
+        Focal length in pixels, needed only for distortion.
+    k1, k2:
+        Radial distortion coefficients (OpenCV model). Zero: no distortion.
+    noise_std:
+        Standard deviation of additive Gaussian noise in grey levels (0: none).
+    seed:
+        Seed of the noise generator.
+    """
+
+    def __init__(
+        self,
+        *,
+        width: int | None = None,
+        height: int | None = None,
+        focal: float | None = None,
+        k1: float = 0.0,
+        k2: float = 0.0,
+        noise_std: float = 0.0,
+        seed: int = 0,
+    ):
+        super().__init__()
+        if noise_std < 0:
+            raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+        self._maps = None
+        if k1 != 0.0 or k2 != 0.0:
+            if width is None or height is None or focal is None:
+                raise ValueError("distortion needs width, height and focal")
+            self._maps = distortion_maps(width, height, focal, k1, k2)
+        self._noise_std = float(noise_std)
+        self._rng = np.random.default_rng(seed)
+        self.DeclareAbstractInputPort("rgba_image", AbstractValue.Make(ImageRgba8U()))
+        self.DeclareAbstractOutputPort(
+            "grey_image", lambda: AbstractValue.Make(np.zeros((1, 1), np.uint8)), self._calc
+        )
+
+    def convert(self, rgba: np.ndarray) -> np.ndarray:
+        """Apply the camera model to one RGBA array (usable without a Diagram)."""
+        grey = rgba_to_grey(rgba)
+        if self._maps is not None:
+            if grey.shape != self._maps[0].shape:
+                raise ValueError(
+                    f"image is {grey.shape}, the distortion was set up for {self._maps[0].shape}"
+                )
+            grey = cv2.remap(grey, self._maps[0], self._maps[1], cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE)
+        if self._noise_std > 0:
+            noisy = grey.astype(np.float32) + self._rng.normal(0.0, self._noise_std, grey.shape)
+            grey = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        return grey
+
+    def _calc(self, context, output: AbstractValue) -> None:
+        image = self.get_input_port(0).Eval(context)
+        output.set_value(self.convert(np.asarray(image.data)))
