@@ -1,0 +1,687 @@
+"""Dynamically built force vector field: one attractor and RBF-gradient repellers (§4.5).
+
+Report §4.5, eq. 14–16:
+
+    AF_G(P) := α (G − P) / ||G − P||                                   (14)
+    Φ_σ(P, H) := −exp(−||P − H||² / σ²)                                (15)
+    RF_H(P) := ∂Φ_σ(P, H) / ∂P = 2 (P − H) Φ_σ(P, H)    (as printed)   (16)
+
+**Discrepancy in eq. 16 as printed.** Differentiating eq. 15 gives
+
+    ∂Φ_σ/∂P = (2 (P − H) / σ²) exp(−||P − H||² / σ²) = −(2 / σ²) (P − H) Φ_σ(P, H),
+
+which points *away* from H (the gradient of a negated Gaussian climbs out of its well) —
+a repeller, as the text intends. The printed right-hand side ``2 (P − H) Φ`` has the
+opposite sign (Φ < 0, so it points *towards* H: an attractor) and drops the factor 1/σ².
+This module implements the true gradient, scaled by a gain κ (units of α · metres) so that
+the repeller can dominate the attractor inside the clearance:
+
+    RF_H(P) = κ · (2 (P − H) / σ²) · exp(−||P − H||² / σ²),     |RF| peaks at κ·0.858/σ.
+
+**Choosing σ** (report: "computed by considering a desired minimal distance from the
+obstacles and taking the (small) inaccuracy of reconstruction into account"): with
+D = clearance + inaccuracy, :func:`sigma_for_clearance` picks σ so that the repeller's
+magnitude equals α exactly at distance D on the *decaying* side of its profile:
+κ (2D/σ²) e^{−D²/σ²} = α. With s = D/σ this is s² e^{−s²} = αD / (2κ), solved by the
+lower branch of Lambert's W: s² = −W₋₁(−αD / (2κ)). A solution needs κ ≥ e α D / 2; the
+default gain κ = e α D gives σ ≈ 0.61 D and a peak of about 3.8 α. Closer than D (down to
+about 0.3 D) the repeller then beats the attractor, so the hand cannot approach an obstacle
+closer than D (less one step) from any direction.
+
+**Local minima** ("locally a set of null vectors can arise ... These places are simply
+treated as obstacles"): :class:`Navigator` watches for ‖F‖ < ``null_threshold`` α far from
+the goal, and for stalling (little net progress over a window of steps, i.e. oscillation
+around a null point). Such a place becomes a *virtual* repeller, and the hand is nudged one
+step sideways (perpendicular to the goal direction, seeded random) to break the symmetry
+that produced the null vector. Virtual repellers are deliberately gentler than obstacle
+repellers (peak ``virtual_strength`` α = 0.5 α by default): with full-strength ones the
+push away from a null point, added to the attractor, could drive the hand through an
+obstacle's clearance (observed in a narrow-gap test before this choice).
+
+Hand-written: the field and navigation are a few lines of numpy; ``scipy.special.lambertw``
+solves for σ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import lambertw
+
+__all__ = [
+    "attractor_field",
+    "repeller_potential",
+    "repeller_field",
+    "sigma_for_clearance",
+    "default_gain",
+    "ForceField",
+    "Navigator",
+    "NavigationResult",
+    "navigate",
+]
+
+_PEAK = np.sqrt(2.0) * np.exp(-0.5)  # max of 2 s e^{-s^2} over s, at s = 1/sqrt(2)
+
+
+def _points(name: str, a, dim: int | None = None) -> tuple[np.ndarray, bool]:
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a numeric array, got {type(a).__name__}") from None
+    single = arr.ndim == 1
+    if single:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] == 0:
+        raise ValueError(f"{name} must have shape (d,) or (N, d), got shape {np.shape(a)}")
+    if dim is not None and arr.shape[1] != dim:
+        raise ValueError(f"{name} must have {dim} coordinates per point, got shape {np.shape(a)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return arr, single
+
+
+def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    v = float(value)
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise ValueError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {value!r}")
+    return v
+
+
+def attractor_field(P: np.ndarray, goal: np.ndarray, alpha: float = 1.0) -> np.ndarray:
+    """Attractor AF_G(P) = α (G − P) / ||G − P|| (eq. 14); zero at the goal itself.
+
+    Parameters
+    ----------
+    P : array_like, shape (d,) or (N, d)
+        Points.
+    goal : array_like, shape (d,)
+        Goal G.
+    alpha : float
+        Field length α > 0.
+
+    Returns
+    -------
+    ndarray, same shape as ``P``
+    """
+    P2, single = _points("P", P)
+    G, _ = _points("goal", goal, P2.shape[1])
+    alpha = _positive("alpha", alpha)
+    diff = G - P2
+    dist = np.linalg.norm(diff, axis=1, keepdims=True)
+    out = np.where(dist > 1e-12, alpha * diff / np.maximum(dist, 1e-12), 0.0)
+    return out[0] if single else out
+
+
+def repeller_potential(P: np.ndarray, H: np.ndarray, sigma: float) -> np.ndarray:
+    """Negated Gaussian Φ_σ(P, H) = −exp(−||P − H||² / σ²) (eq. 15), summed over the H rows.
+
+    Returns an array of shape (N,) (a float for a single point).
+    """
+    P2, single = _points("P", P)
+    H2, _ = _points("H", H, P2.shape[1])
+    sigma = _positive("sigma", sigma)
+    d2 = ((P2[:, None, :] - H2[None, :, :]) ** 2).sum(2)
+    out = -np.exp(-d2 / sigma**2).sum(1)
+    return float(out[0]) if single else out
+
+
+def repeller_field(
+    P: np.ndarray, H: np.ndarray, sigma: float | np.ndarray, gain: float | np.ndarray = 1.0
+) -> np.ndarray:
+    """Repeller RF_H(P) = κ ∂Φ_σ/∂P = κ (2 (P − H) / σ²) exp(−||P − H||² / σ²) (eq. 16, corrected).
+
+    Points away from H (see the module docstring for the sign of the printed eq. 16).
+
+    Parameters
+    ----------
+    P : array_like, shape (d,) or (N, d)
+        Points.
+    H : array_like, shape (d,) or (R, d)
+        Repeller centres (obstacle points); the fields of all rows are summed.
+    sigma : float or array_like (R,)
+        Gaussian widths σ > 0.
+    gain : float or array_like (R,)
+        Gains κ > 0 (units of α · metres).
+
+    Returns
+    -------
+    ndarray, same shape as ``P``
+    """
+    P2, single = _points("P", P)
+    H2, _ = _points("H", H, P2.shape[1])
+    s = np.broadcast_to(np.asarray(sigma, dtype=float), (H2.shape[0],))
+    k = np.broadcast_to(np.asarray(gain, dtype=float), (H2.shape[0],))
+    if np.any(~np.isfinite(s)) or np.any(s <= 0) or np.any(~np.isfinite(k)) or np.any(k < 0):
+        raise ValueError("sigma must be positive and gain non-negative")
+    out = _repel(P2, H2, s, k)
+    return out[0] if single else out
+
+
+def _repel(P: np.ndarray, H: np.ndarray, sigma: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    if H.shape[0] == 0:
+        return np.zeros_like(P)
+    diff = P[:, None, :] - H[None, :, :]
+    d2 = (diff * diff).sum(2)
+    inv = 1.0 / (sigma * sigma)
+    coef = gain * 2.0 * inv * np.exp(-d2 * inv)
+    return np.einsum("nr,nrd->nd", coef, diff)
+
+
+def default_gain(clearance: float, inaccuracy: float, alpha: float = 1.0) -> float:
+    """Default repeller gain κ = e α D, D = clearance + inaccuracy (twice the minimum e α D / 2)."""
+    D = _positive("clearance", clearance) + _positive("inaccuracy", inaccuracy, allow_zero=True)
+    return float(np.e * _positive("alpha", alpha) * D)
+
+
+def sigma_for_clearance(
+    clearance: float, inaccuracy: float, alpha: float = 1.0, gain: float | None = None
+) -> float:
+    """Width σ of the repeller Gaussian for a minimal distance from obstacles (§4.5).
+
+    σ is chosen so that the repeller magnitude equals the attractor length α at distance
+    D = clearance + inaccuracy on the decaying side of its profile:
+    κ (2D/σ²) exp(−D²/σ²) = α, i.e. σ = D / s with s² = −W₋₁(−αD / (2κ)).
+
+    Parameters
+    ----------
+    clearance : float
+        Desired minimal distance between hand and obstacle, metres (> 0).
+    inaccuracy : float
+        Reconstruction inaccuracy of the obstacle positions, metres (≥ 0).
+    alpha : float
+        Attractor length α.
+    gain : float, optional
+        Repeller gain κ; default :func:`default_gain`.
+
+    Returns
+    -------
+    float
+        σ, metres.
+
+    Raises
+    ------
+    ValueError
+        If ``gain`` < e α D / 2: then the repeller never reaches α.
+    """
+    D = _positive("clearance", clearance) + _positive("inaccuracy", inaccuracy, allow_zero=True)
+    alpha = _positive("alpha", alpha)
+    gain = default_gain(clearance, inaccuracy, alpha) if gain is None else _positive("gain", gain)
+    q = alpha * D / (2.0 * gain)
+    if q > np.exp(-1.0) * (1 + 1e-12):
+        raise ValueError(
+            f"gain {gain:.4g} too small: the repeller must be able to reach alpha at D = "
+            f"{D:.4g} m, which needs gain >= e*alpha*D/2 = {np.e * alpha * D / 2:.4g}"
+        )
+    q = min(q, np.exp(-1.0))
+    s2 = -float(np.real(lambertw(-q, k=-1)))
+    return D / np.sqrt(s2)
+
+
+class ForceField:
+    """Attractor at the goal plus repellers at obstacle points (report §4.5, eq. 14–16).
+
+    Parameters
+    ----------
+    goal : array_like, shape (d,)
+        Goal position G (any dimension d, normally 3).
+    alpha : float
+        Attractor length α.
+    clearance, inaccuracy : float
+        Minimal hand–obstacle distance and reconstruction inaccuracy, metres; they fix the
+        default repeller width via :func:`sigma_for_clearance`.
+    gain : float, optional
+        Default repeller gain κ (default :func:`default_gain`).
+    sigma : float, optional
+        Override the default repeller width.
+    """
+
+    def __init__(
+        self,
+        goal: np.ndarray,
+        *,
+        alpha: float = 1.0,
+        clearance: float = 0.05,
+        inaccuracy: float = 0.01,
+        gain: float | None = None,
+        sigma: float | None = None,
+    ) -> None:
+        G, single = _points("goal", goal)
+        if not single:
+            raise ValueError(f"goal must be one point of shape (d,), got shape {np.shape(goal)}")
+        self.goal = G[0]
+        self.dim = self.goal.size
+        self.alpha = _positive("alpha", alpha)
+        self.clearance = _positive("clearance", clearance)
+        self.inaccuracy = _positive("inaccuracy", inaccuracy, allow_zero=True)
+        self.gain = (
+            default_gain(clearance, inaccuracy, alpha) if gain is None else _positive("gain", gain)
+        )
+        self.sigma = (
+            sigma_for_clearance(clearance, inaccuracy, alpha, self.gain)
+            if sigma is None
+            else _positive("sigma", sigma)
+        )
+        self._H = np.zeros((0, self.dim))
+        self._sig = np.zeros(0)
+        self._gain = np.zeros(0)
+        self._virtual = np.zeros(0, dtype=bool)
+
+    @property
+    def repellers(self) -> np.ndarray:
+        """All repeller centres, shape (R, d) (obstacles and virtual ones)."""
+        return self._H.copy()
+
+    @property
+    def virtual_repellers(self) -> np.ndarray:
+        """Repellers placed at local minima, shape (V, d)."""
+        return self._H[self._virtual].copy()
+
+    @property
+    def influence_radius(self) -> float:
+        """D = clearance + inaccuracy: inside it a default repeller beats the attractor."""
+        return self.clearance + self.inaccuracy
+
+    def copy(self) -> ForceField:
+        """An independent copy (same goal, parameters and repellers)."""
+        other = ForceField.__new__(ForceField)
+        other.__dict__.update(self.__dict__)
+        other._H = self._H.copy()
+        other._sig = self._sig.copy()
+        other._gain = self._gain.copy()
+        other._virtual = self._virtual.copy()
+        return other
+
+    def add_repeller(
+        self,
+        H: np.ndarray,
+        *,
+        sigma: float | None = None,
+        gain: float | None = None,
+        virtual: bool = False,
+        merge_distance: float = 0.0,
+    ) -> int:
+        """Add repeller(s) at obstacle point(s) H (eq. 16); returns how many were added.
+
+        Parameters
+        ----------
+        H : array_like, shape (d,) or (k, d)
+            Obstacle points.
+        sigma, gain : float, optional
+            Width and gain of these repellers (defaults: the field's).
+        virtual : bool
+            Mark them as placed at a local minimum rather than at a seen obstacle.
+        merge_distance : float
+            Skip points closer than this to an existing repeller (or to an earlier point of
+            the same call): an obstacle seen again is not counted twice.
+        """
+        H2, _ = _points("H", H, self.dim)
+        s = self.sigma if sigma is None else _positive("sigma", sigma)
+        k = self.gain if gain is None else _positive("gain", gain)
+        md = _positive("merge_distance", merge_distance, allow_zero=True)
+        added = 0
+        for h in H2:
+            if md > 0 and self._H.shape[0]:
+                if np.min(np.linalg.norm(self._H - h, axis=1)) < md:
+                    continue
+            self._H = np.vstack([self._H, h])
+            self._sig = np.append(self._sig, s)
+            self._gain = np.append(self._gain, k)
+            self._virtual = np.append(self._virtual, bool(virtual))
+            added += 1
+        return added
+
+    def field(self, P: np.ndarray) -> np.ndarray:
+        """Total field F(P) = AF_G(P) + Σ_H RF_H(P) (eq. 14 + 16), vectorised over points.
+
+        Parameters
+        ----------
+        P : array_like, shape (d,) or (N, d)
+
+        Returns
+        -------
+        ndarray, same shape as ``P``
+        """
+        P2, single = _points("P", P, self.dim)
+        diff = self.goal - P2
+        dist = np.linalg.norm(diff, axis=1, keepdims=True)
+        F = np.where(dist > 1e-12, self.alpha * diff / np.maximum(dist, 1e-12), 0.0)
+        F += _repel(P2, self._H, self._sig, self._gain)
+        return F[0] if single else F
+
+    __call__ = field
+
+    def step(self, P: np.ndarray, step_length: float) -> np.ndarray:
+        """One navigation step P' = P + step_length · F(P) / α, at most ``step_length`` long.
+
+        Far from obstacles (|F| = α) the hand moves exactly ``step_length`` towards the
+        goal; near a balance of forces it slows down. A step never overshoots the goal.
+
+        Parameters
+        ----------
+        P : array_like, shape (d,) or (N, d)
+        step_length : float
+            Metres (> 0).
+
+        Returns
+        -------
+        ndarray, same shape as ``P``
+        """
+        P2, single = _points("P", P, self.dim)
+        L = _positive("step_length", step_length)
+        F = np.atleast_2d(self.field(P2))
+        delta = L * F / self.alpha
+        norm = np.linalg.norm(delta, axis=1, keepdims=True)
+        delta = np.where(norm > L, delta * (L / np.maximum(norm, 1e-300)), delta)
+        to_goal = np.linalg.norm(self.goal - P2, axis=1, keepdims=True)
+        norm = np.linalg.norm(delta, axis=1, keepdims=True)
+        # Never step past the goal: clip to the distance left.
+        delta = np.where(norm > to_goal, delta * (to_goal / np.maximum(norm, 1e-300)), delta)
+        out = P2 + delta
+        return out[0] if single else out
+
+    def sample_grid(
+        self,
+        xlim: tuple[float, float],
+        ylim: tuple[float, float],
+        *,
+        n: int | tuple[int, int] = 21,
+        axes: tuple[int, int] = (0, 1),
+        fixed: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Sample the field on a planar grid, e.g. for a Fig. 29-like quiver plot.
+
+        Parameters
+        ----------
+        xlim, ylim : (float, float)
+            Ranges of the two varying coordinates.
+        n : int or (nx, ny)
+            Grid size.
+        axes : (int, int)
+            Which coordinates vary (default x and y).
+        fixed : array_like (d,), optional
+            Values of the other coordinates (default: the goal's).
+
+        Returns
+        -------
+        points : ndarray, shape (ny, nx, d)
+        vectors : ndarray, shape (ny, nx, d)
+        """
+        nx, ny = (n, n) if isinstance(n, (int, np.integer)) else (int(n[0]), int(n[1]))
+        if nx < 2 or ny < 2:
+            raise ValueError(f"n must give at least 2 samples per axis, got {n!r}")
+        a0, a1 = (int(a) for a in axes)
+        if not (0 <= a0 < self.dim and 0 <= a1 < self.dim and a0 != a1):
+            raise ValueError(f"axes must be two different indices below {self.dim}, got {axes!r}")
+        base = self.goal.copy() if fixed is None else _points("fixed", fixed, self.dim)[0][0]
+        xs = np.linspace(float(xlim[0]), float(xlim[1]), nx)
+        ys = np.linspace(float(ylim[0]), float(ylim[1]), ny)
+        gx, gy = np.meshgrid(xs, ys)
+        pts = np.tile(base, (ny, nx, 1))
+        pts[..., a0] = gx
+        pts[..., a1] = gy
+        vec = self.field(pts.reshape(-1, self.dim)).reshape(pts.shape)
+        return pts, vec
+
+
+@dataclass
+class NavigationResult:
+    """Outcome of :func:`navigate`.
+
+    Attributes
+    ----------
+    path : ndarray, shape (T, d)
+        Hand positions from the start (first row) to the last one reached.
+    reached : bool
+        Whether the goal was reached within ``goal_tolerance`` (then ``path[-1]`` is G).
+    reason : str
+        ``"goal"`` or ``"max_steps"``.
+    repellers : ndarray, shape (R, d)
+        All repellers at the end (obstacles seen, plus virtual ones).
+    virtual_repellers : ndarray, shape (V, d)
+        Repellers placed at local minima (null vectors) on the way.
+    field : ForceField
+        The final field (a copy owned by the result).
+    """
+
+    path: np.ndarray
+    reached: bool
+    reason: str
+    repellers: np.ndarray
+    virtual_repellers: np.ndarray
+    field: ForceField
+
+
+class Navigator:
+    """Step-by-step navigation in a dynamically growing force field (report §4.5).
+
+    Each :meth:`advance` takes the current hand position and any obstacle points newly
+    seen, adds their repellers, checks for a local minimum (null vector or stalling) and
+    returns the next hand position. This is what a periodic Drake system calls.
+
+    Parameters
+    ----------
+    field : ForceField
+        The field to grow (used in place; pass ``field.copy()`` to keep the original).
+    step_length : float
+        Maximum step, metres.
+    goal_tolerance : float, optional
+        Distance at which the goal counts as reached (default ``step_length``).
+    null_threshold : float
+        ‖F‖ < null_threshold · α away from the goal counts as a null vector.
+    stall_window : int
+        Number of steps over which progress is checked (0 disables the stall test).
+    stall_fraction : float
+        Stalled if the net displacement over the window is below
+        stall_fraction · stall_window · step_length.
+    merge_distance : float, optional
+        New obstacle points this close to an existing repeller are ignored
+        (default half the field's inaccuracy).
+    virtual_strength : float
+        Peak magnitude, in units of α, of a repeller placed at a local minimum (width σ of
+        the field). Kept below α so that attractor plus virtual repellers cannot push the
+        hand through an obstacle's clearance: with 0.5 the obstacle repeller must balance
+        1.5 α, which it does at about 0.9 D > clearance for the default inaccuracy.
+    seed : int
+        Seed for the sideways nudge after a local minimum.
+    """
+
+    def __init__(
+        self,
+        field: ForceField,
+        *,
+        step_length: float,
+        goal_tolerance: float | None = None,
+        null_threshold: float = 0.05,
+        stall_window: int = 20,
+        stall_fraction: float = 0.1,
+        merge_distance: float | None = None,
+        virtual_strength: float = 0.5,
+        seed: int = 0,
+    ) -> None:
+        if not isinstance(field, ForceField):
+            raise TypeError(f"field must be a ForceField, got {type(field).__name__}")
+        self.field = field
+        self.step_length = _positive("step_length", step_length)
+        self.goal_tolerance = (
+            self.step_length
+            if goal_tolerance is None
+            else _positive("goal_tolerance", goal_tolerance)
+        )
+        self.null_threshold = _positive("null_threshold", null_threshold, allow_zero=True)
+        if int(stall_window) < 0:
+            raise ValueError(f"stall_window must be >= 0, got {stall_window!r}")
+        self.stall_window = int(stall_window)
+        self.stall_fraction = _positive("stall_fraction", stall_fraction, allow_zero=True)
+        self.merge_distance = (
+            0.5 * field.inaccuracy
+            if merge_distance is None
+            else _positive("merge_distance", merge_distance, allow_zero=True)
+        )
+        self.virtual_strength = _positive("virtual_strength", virtual_strength)
+        self._rng = np.random.default_rng(seed)
+        self._recent: list[np.ndarray] = []
+        self.reached = False
+
+    def observe(self, obstacles: np.ndarray | None) -> int:
+        """Add repellers for newly seen obstacle points (k, d); returns how many were new."""
+        if obstacles is None:
+            return 0
+        H = np.asarray(obstacles, dtype=float)
+        if H.size == 0:
+            return 0
+        return self.field.add_repeller(H, merge_distance=self.merge_distance)
+
+    def _nudge(self, P: np.ndarray) -> np.ndarray:
+        to_goal = self.field.goal - P
+        dist = np.linalg.norm(to_goal)
+        v = self._rng.standard_normal(P.size)
+        if dist > 0 and P.size > 1:
+            u = to_goal / dist
+            v -= (v @ u) * u
+        nv = np.linalg.norm(v)
+        if nv < 1e-12:
+            return P
+        return P + self.step_length * v / nv
+
+    def advance(self, P: np.ndarray, obstacles: np.ndarray | None = None) -> np.ndarray:
+        """Next hand position from ``P`` after registering ``obstacles`` (§4.5).
+
+        Parameters
+        ----------
+        P : array_like, shape (d,)
+            Current hand position.
+        obstacles : array_like, shape (k, d), optional
+            Obstacle points seen at this step.
+
+        Returns
+        -------
+        ndarray, shape (d,)
+            Next position (the goal itself once within ``goal_tolerance``).
+        """
+        P2, single = _points("P", P, self.field.dim)
+        if not single:
+            raise ValueError(f"P must be one position of shape (d,), got shape {np.shape(P)}")
+        P = P2[0]
+        self.observe(obstacles)
+        G = self.field.goal
+        if np.linalg.norm(G - P) <= self.goal_tolerance:
+            self.reached = True
+            return G.copy()
+        F = self.field.field(P)
+        stuck = np.linalg.norm(F) < self.null_threshold * self.field.alpha
+        self._recent.append(P.copy())
+        if self.stall_window and len(self._recent) > self.stall_window:
+            self._recent.pop(0)
+            net = np.linalg.norm(self._recent[-1] - self._recent[0])
+            if net < self.stall_fraction * self.stall_window * self.step_length:
+                stuck = True
+        if stuck:
+            # The null point: the hand itself, or the middle of its recent oscillation.
+            centre = np.mean(self._recent[-max(1, self.stall_window // 2) :], axis=0)
+            # A gentle repeller (peak virtual_strength * alpha): enough to lift the null
+            # point, too weak to push the hand through an obstacle's clearance.
+            sigma_v = self.field.sigma
+            gain_v = self.virtual_strength * self.field.alpha * sigma_v / _PEAK
+            self.field.add_repeller(centre, sigma=sigma_v, gain=gain_v, virtual=True)
+            self._recent.clear()
+            return self._nudge(P)
+        return self.field.step(P, self.step_length)
+
+
+def navigate(
+    start: np.ndarray,
+    goal: np.ndarray,
+    *,
+    obstacles: np.ndarray | None = None,
+    sense: Callable[[np.ndarray], np.ndarray | None] | None = None,
+    field: ForceField | None = None,
+    alpha: float = 1.0,
+    clearance: float = 0.05,
+    inaccuracy: float = 0.01,
+    gain: float | None = None,
+    step_length: float = 0.005,
+    goal_tolerance: float | None = None,
+    max_steps: int = 5000,
+    null_threshold: float = 0.05,
+    stall_window: int = 20,
+    seed: int = 0,
+) -> NavigationResult:
+    """Navigate from ``start`` to ``goal`` through the force field (report §4.5).
+
+    A pure function: the field is built here (or copied from ``field``), repellers are
+    added for ``obstacles`` at once and for whatever ``sense(P)`` returns at every step
+    (obstacles "seen" as the hand moves), and local minima become virtual repellers.
+
+    Parameters
+    ----------
+    start, goal : array_like, shape (d,)
+        Start and goal positions.
+    obstacles : array_like, shape (k, d), optional
+        Obstacle points known from the start.
+    sense : callable, optional
+        ``sense(P) -> (k, d) array or None``: obstacle points detected at hand position P.
+    field : ForceField, optional
+        Start from (a copy of) this field instead of a new one; its goal must equal ``goal``.
+    alpha, clearance, inaccuracy, gain
+        Parameters of a new :class:`ForceField`.
+    step_length : float
+        Maximum step, metres.
+    goal_tolerance : float, optional
+        Distance at which the goal counts as reached (default ``step_length``).
+    max_steps : int
+        Give up after this many steps.
+    null_threshold, stall_window, seed
+        Local-minimum handling, see :class:`Navigator`.
+
+    Returns
+    -------
+    NavigationResult
+    """
+    S, single = _points("start", start)
+    if not single:
+        raise ValueError(f"start must be one position (d,), got shape {np.shape(start)}")
+    if field is None:
+        ff = ForceField(goal, alpha=alpha, clearance=clearance, inaccuracy=inaccuracy, gain=gain)
+    else:
+        if not isinstance(field, ForceField):
+            raise TypeError(f"field must be a ForceField, got {type(field).__name__}")
+        ff = field.copy()
+        G, _ = _points("goal", goal, ff.dim)
+        if not np.allclose(G[0], ff.goal):
+            raise ValueError("goal differs from the goal of the given field")
+    if S.shape[1] != ff.dim:
+        raise ValueError(f"start must have {ff.dim} coordinates, got {S.shape[1]}")
+    if sense is not None and not callable(sense):
+        raise TypeError("sense must be callable or None")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+    nav = Navigator(
+        ff,
+        step_length=step_length,
+        goal_tolerance=goal_tolerance,
+        null_threshold=null_threshold,
+        stall_window=stall_window,
+        seed=seed,
+    )
+    if obstacles is not None:
+        nav.observe(obstacles)
+    P = S[0].copy()
+    path = [P.copy()]
+    for _ in range(int(max_steps)):
+        seen = sense(P.copy()) if sense is not None else None
+        P = nav.advance(P, seen)
+        path.append(P.copy())
+        if nav.reached:
+            break
+    return NavigationResult(
+        path=np.array(path),
+        reached=nav.reached,
+        reason="goal" if nav.reached else "max_steps",
+        repellers=ff.repellers,
+        virtual_repellers=ff.virtual_repellers,
+        field=ff,
+    )
