@@ -116,13 +116,16 @@ def run_pick_place(args) -> int:
             "wall_s": result.wall_time,
             "realtime_factor": result.realtime_factor,
         })
-        print_table(rows[-1:], title=None if k else "pick-place (block pose given)")
+        print(f"  seed {seed}: position error {result.position_error_mm:.2f} mm, rotation "
+              f"error {result.rotation_error_deg:.2f} deg, real-time factor "
+              f"{result.realtime_factor:.2f}", flush=True)
         if result.final_image is not None:
             write_png(out / f"pick_place_seed{seed}_final.png", result.final_image)
     if len(rows) > 1:
         pos = np.array([r["position_error_mm"] for r in rows])
         rot = np.array([r["rotation_error_deg"] for r in rows])
-        print_table(rows, title=f"\npick-place over {len(rows)} seeds")
+    print_table(rows, title=f"\npick-place (block pose given) over {len(rows)} seed(s)")
+    if len(rows) > 1:
         print_table([{
             "trials": len(rows),
             "lifted": sum(r["lifted"] for r in rows),
@@ -136,9 +139,110 @@ def run_pick_place(args) -> int:
     return 0 if ok else 1
 
 
+def _arrange_setup(args, out: Path):
+    from kiel_drake.behaviors import arrange
+
+    knowledge = Path(args.knowledge) if args.knowledge else out / "knowledge"
+    setup = arrange.prepare(knowledge, reuse=not args.relearn,
+                            log=lambda m: print(m, flush=True), demonstrate_always=True)
+    demo = setup.demonstration
+    hull_image = arrange.draw_scene(demo.before, arrange.recognise_image(demo.before,
+                                                                         setup.library),
+                                    demo.hull)
+    write_png(out / "arrange_demo_before.png", hull_image)
+    write_png(out / "arrange_demo_after.png",
+              arrange.draw_scene(demo.after, demo.recognitions_after))
+    if demo.closing_images:
+        import cv2
+
+        write_png(out / "arrange_demo_difference.png",
+                  cv2.absdiff(demo.closing_images[0], demo.closing_images[1]))
+    return setup
+
+
+def _arrange_trial(args, setup, seed: int, out: Path) -> dict:
+    from kiel_drake.behaviors import arrange
+
+    objects = arrange.random_scene(seed, setup.demonstration.truth_relative)
+    result = arrange.apply_relation(setup.library, setup.calibration, setup.relations, objects,
+                                    setup.demonstration.truth_relative, seed=seed,
+                                    meshcat=_meshcat(args))
+    recognitions = result.arrangement.recognitions if result.arrangement else []
+    hull = result.grasp_record.hull.hull if (result.grasp_record and result.grasp_record.hull
+                                             ) else None
+    write_png(out / f"arrange_seed{seed}_before.png",
+              arrange.draw_scene(result.before, recognitions))
+    write_png(out / f"arrange_seed{seed}_after.png",
+              arrange.draw_scene(result.after, arrange.recognise_image(result.after,
+                                                                       setup.library), hull))
+    return {
+        "seed": seed, "success": result.ok, "picked": result.picked or "-",
+        "distractor_picked": result.distractor_picked,
+        "position_error_mm": result.position_error_mm,
+        "rotation_error_deg": result.rotation_error_deg,
+        "grasp_check": result.grasp_ok, "wall_s": result.wall_time, "message": result.message,
+    }
+
+
+def _arrange_summary(rows: list[dict]) -> dict:
+    done = [r for r in rows if r["picked"] != "-"]
+    pos = np.array([r["position_error_mm"] for r in done]) if done else np.array([np.nan])
+    rot = np.array([r["rotation_error_deg"] for r in done]) if done else np.array([np.nan])
+    return {
+        "trials": len(rows), "succeeded": sum(r["success"] for r in rows),
+        "distractor_picked": sum(r["distractor_picked"] for r in rows),
+        "pos_mean_mm": float(pos.mean()), "pos_max_mm": float(pos.max()),
+        "rot_mean_deg": float(rot.mean()), "rot_max_deg": float(rot.max()),
+        "target": ">=19/20, <=2 mm mean (<=4 max), <=1 deg mean, no distractor",
+    }
+
+
+def run_arrange(args) -> int:
+    out = Path(args.out)
+    setup = _arrange_setup(args, out)
+    rows = []
+    for k in range(args.trials):
+        rows.append(_arrange_trial(args, setup, args.seed + k, out))
+        r = rows[-1]
+        print(f"  seed {r['seed']}: {r['message']}; relation restored to "
+              f"{r['position_error_mm']:.2f} mm, {r['rotation_error_deg']:.2f} deg", flush=True)
+    print_table([{k: v for k, v in r.items() if k != "message"} for r in rows],
+                title="\narrange: restored relation vs demonstrated (from ground truth)")
+    if len(rows) > 1:
+        print_table([_arrange_summary(rows)], title="\nsummary")
+    print(f"images in {out}/")
+    return 0 if all(r["success"] for r in rows) else 1
+
+
 BEHAVIOURS: dict[str, tuple[str, Callable]] = {
     "pick-place": ("pick a block at a given pose and place it at a given pose", run_pick_place),
+    "arrange": ("chapter 1: learn a spatial relation by demonstration and restore it",
+                run_arrange),
 }
+
+
+# --------------------------------------------------------------------------- evaluate
+def evaluate_arrange(args) -> int:
+    out = Path(args.out) / "evaluate_arrange"
+    setup = _arrange_setup(args, out)
+    rows = []
+    for k in range(args.trials):
+        rows.append(_arrange_trial(args, setup, args.seed + k, out))
+        r = rows[-1]
+        print(f"  trial {k + 1}/{args.trials} (seed {r['seed']}): "
+              f"{'ok' if r['success'] else 'FAILED'}, {r['position_error_mm']:.2f} mm, "
+              f"{r['rotation_error_deg']:.2f} deg", flush=True)
+    print_table([{k: v for k, v in r.items() if k != "message"} for r in rows],
+                title="\nevaluate arrange: per trial")
+    summary = _arrange_summary(rows)
+    print_table([summary], title="\nsummary")
+    ok = (summary["succeeded"] >= int(np.ceil(0.95 * len(rows)))
+          and summary["distractor_picked"] == 0 and summary["pos_mean_mm"] <= 2.0
+          and summary["pos_max_mm"] <= 4.0 and summary["rot_mean_deg"] <= 1.0)
+    return 0 if ok else 1
+
+
+EVALUATIONS: dict[str, Callable] = {"arrange": evaluate_arrange}
 
 
 # --------------------------------------------------------------------------- bench
@@ -194,10 +298,11 @@ def _parser() -> argparse.ArgumentParser:
         prog="kiel-drake",
         description="The vision-based manipulator behaviours of Kiel report 9901 on Drake.",
         epilog=f"behaviours (kiel-drake run NAME):\n{behaviours}\n\n"
+        f"evaluations (kiel-drake evaluate NAME): {', '.join(EVALUATIONS)}\n\n"
         f"benchmarks (kiel-drake bench NAME):\n{benches}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{run,bench}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{run,evaluate,bench}")
     run = sub.add_parser("run", help="run a behaviour on its default scene")
     run.add_argument("behaviour", help=f"one of: {', '.join(BEHAVIOURS)}")
     run.add_argument("--meshcat", action="store_true", help="show the episode in Meshcat")
@@ -206,8 +311,20 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--trials", type=int, default=None,
                      help="number of seeds to run (pick-place default 10)")
     run.add_argument("--scenario", default=None, help="scenario YAML file")
+    run.add_argument("--knowledge", default=None,
+                     help="arrange: folder of saved models/calibration (default OUT/knowledge)")
+    run.add_argument("--relearn", action="store_true",
+                     help="arrange: redo modelling and calibration even if saved")
     run.add_argument("--pick", default=None, help="pick-place: pick pose x,y,yaw")
     run.add_argument("--place", default=None, help="pick-place: place pose x,y,yaw")
+    evaluate = sub.add_parser("evaluate", help="evaluate a behaviour over random trials")
+    evaluate.add_argument("behaviour", help=f"one of: {', '.join(EVALUATIONS)}")
+    evaluate.add_argument("--trials", type=int, default=20)
+    evaluate.add_argument("--seed", type=int, default=100)
+    evaluate.add_argument("--out", default="kiel_out")
+    evaluate.add_argument("--knowledge", default=None)
+    evaluate.add_argument("--relearn", action="store_true")
+    evaluate.add_argument("--meshcat", action="store_true")
     bench = sub.add_parser("bench", help="benchmark a stage and print the figures")
     bench.add_argument("name", help=f"one of: {', '.join(BENCHES)}")
     bench.add_argument("--seed", type=int, default=0)
@@ -230,6 +347,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.trials < 1:
                 raise CommandError("--trials must be at least 1")
             return BEHAVIOURS[args.behaviour][1](args)
+        if args.command == "evaluate":
+            if args.behaviour not in EVALUATIONS:
+                raise CommandError(f"unknown evaluation '{args.behaviour}' "
+                                   f"(known: {', '.join(EVALUATIONS)})")
+            if args.trials < 1:
+                raise CommandError("--trials must be at least 1")
+            return EVALUATIONS[args.behaviour](args)
         if args.name not in BENCHES:
             raise CommandError(f"unknown benchmark '{args.name}' (known: {', '.join(BENCHES)})")
         return BENCHES[args.name][1](args)

@@ -19,7 +19,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 
 from kiel_drake.robot.kinematics import UnreachablePoseError
-from kiel_drake.robot.motion import MotionPlan, tcp_pose_down, yaw_of
+from kiel_drake.robot.motion import MotionPlan, plan_pick_and_place, yaw_of
 from kiel_drake.robot.station import (
     Scenario,
     SceneObject,
@@ -37,7 +37,6 @@ BLOCK_OUTLINE = [[-0.03, -0.02], [0.03, -0.02], [0.03, 0.02], [-0.03, 0.02]]
 BLOCK_HEIGHT = 0.02
 OPEN = 0.065
 GRASP_TCP_HEIGHT = 0.013  # TCP above the table when grasping: fingertips 3 mm clear of it
-APPROACH = 0.10
 
 
 @dataclass
@@ -80,24 +79,13 @@ def plan_pick_place(
     place: tuple[float, float, float],
     table_height: float = 0.0,
 ) -> MotionPlan:
-    """The joint and gripper trajectory of one pick and place (poses as x, y, yaw)."""
+    """The joint and gripper trajectory of one pick and place (block poses as x, y, yaw)."""
     grasp_yaw = _grasp_yaw(pick[2])
-    place_yaw = grasp_yaw + (place[2] - pick[2])
-    place_yaw = float(np.arctan2(np.sin(place_yaw), np.cos(place_yaw)))
+    place_yaw = float(np.arctan2(np.sin(grasp_yaw + place[2] - pick[2]),
+                                 np.cos(grasp_yaw + place[2] - pick[2])))
     z_grasp = table_height + GRASP_TCP_HEIGHT
-    z_high = z_grasp + APPROACH
-    plan = MotionPlan(q0, opening0=OPEN)
-    plan.move_joints_to_tcp(tcp_pose_down(pick[0], pick[1], z_high, grasp_yaw), 2.5)
-    plan.move_tcp(tcp_pose_down(pick[0], pick[1], z_grasp, grasp_yaw), 1.2)
-    plan.gripper(0.0, 0.6).wait(0.4)
-    plan.move_tcp(tcp_pose_down(pick[0], pick[1], z_high, grasp_yaw), 1.2)
-    plan.mark("lifted")
-    plan.move_joints_to_tcp(tcp_pose_down(place[0], place[1], z_high, place_yaw), 2.5)
-    plan.move_tcp(tcp_pose_down(place[0], place[1], z_grasp + 0.001, place_yaw), 1.2)
-    plan.gripper(OPEN, 1.0).wait(0.2)
-    plan.move_tcp(tcp_pose_down(place[0], place[1], z_high, place_yaw), 1.0)
-    plan.move_joints(q0, 2.0).wait(0.3)
-    return plan
+    return plan_pick_and_place(q0, (pick[0], pick[1], grasp_yaw), (place[0], place[1], place_yaw),
+                               grasp_height=z_grasp, place_height=z_grasp + 0.001, opening=OPEN)
 
 
 def run_pick_place(

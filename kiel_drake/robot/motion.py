@@ -20,7 +20,15 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from kiel_drake.robot.kinematics import V_LIMIT, forward_kinematics, inverse_kinematics
 
-__all__ = ["TCP_OFFSET", "tcp_pose_down", "flange_from_tcp", "tcp_from_flange", "MotionPlan"]
+__all__ = [
+    "TCP_OFFSET",
+    "tcp_pose_down",
+    "flange_from_tcp",
+    "tcp_from_flange",
+    "MotionPlan",
+    "plan_pick_and_place",
+    "yaw_of",
+]
 
 #: Distance of the tool centre point from the flange along F's z axis (gripper.urdf "tcp").
 TCP_OFFSET = 0.09
@@ -177,3 +185,53 @@ class MotionPlan:
 def yaw_of(X: RigidTransform) -> float:
     """Rotation about the vertical of a pose's x axis (rad)."""
     return float(RollPitchYaw(X.rotation()).yaw_angle())
+
+
+def plan_pick_and_place(
+    q0: np.ndarray,
+    pick: tuple[float, float, float],
+    place: tuple[float, float, float],
+    *,
+    grasp_height: float,
+    place_height: float | None = None,
+    opening: float = 0.065,
+    approach: float = 0.10,
+    speed: float = 1.0,
+    return_home: bool = True,
+    plan: MotionPlan | None = None,
+    close_to: float = 0.0,
+    release_to: float | None = None,
+) -> MotionPlan:
+    """Pick at TCP pose ``pick`` = (x, y, gripper yaw) and place at ``place``, pointing down.
+
+    Marks: ``closing`` (the gripper starts to close), ``lifted``, ``released`` (open again)
+    and ``home``. ``speed`` > 1 shortens every segment. With ``plan`` given, the segments
+    are appended to it (``q0`` is then the home pose to return to). The gripper is commanded
+    to ``close_to`` (m): a little below the object's width squeezes gently (the finger
+    drive is a spring, so the force is its stiffness times the difference). At the place it
+    opens only to ``release_to`` (default ``opening``), so that the fingers do not sweep
+    into neighbouring objects, and opens fully once lifted.
+    """
+    if speed <= 0:
+        raise ValueError(f"speed must be positive, got {speed}")
+    place_height = grasp_height if place_height is None else place_height
+    k = 1.0 / speed
+    high_pick = grasp_height + approach
+    high_place = place_height + approach
+    plan = plan if plan is not None else MotionPlan(q0, opening0=opening)
+    plan.move_joints_to_tcp(tcp_pose_down(pick[0], pick[1], high_pick, pick[2]), 2.5 * k)
+    plan.move_tcp(tcp_pose_down(pick[0], pick[1], grasp_height, pick[2]), 1.2 * k)
+    plan.mark("closing").gripper(close_to, 1.0).wait(0.3)
+    plan.move_tcp(tcp_pose_down(pick[0], pick[1], high_pick, pick[2]), 1.2 * k)
+    plan.mark("lifted")
+    plan.move_joints_to_tcp(tcp_pose_down(place[0], place[1], high_place, place[2]), 2.5 * k)
+    plan.move_tcp(tcp_pose_down(place[0], place[1], place_height, place[2]), 1.2 * k)
+    release_to = opening if release_to is None else min(release_to, opening)
+    plan.mark("opening").gripper(release_to, 1.0).wait(0.2).mark("released")
+    plan.move_tcp(tcp_pose_down(place[0], place[1], high_place, place[2]), 1.0 * k)
+    if release_to < opening:
+        plan.gripper(opening, 0.3)
+    if return_home:
+        plan.move_joints(q0, 2.0 * k).wait(0.3)
+    plan.mark("home")
+    return plan

@@ -9,7 +9,8 @@ its centre of area) into
   otherwise one ``Convex`` prism per piece of a convex decomposition of the outline.
 
 Drake has no polygon triangulation or convex decomposition, so ear clipping and a
-Hertel–Mehlhorn merge of the ear-clipped triangles are written here by hand.
+Hertel–Mehlhorn merge of the ear-clipped triangles are written here by hand; OpenCV's
+Douglas–Peucker simplifies the collision outline.
 
 The outlines of the report's objects (triangle block, half-circle block, arch, screw spanner,
 screw nut and distractors) live in :mod:`kiel_drake.vision.shapes`, free of Drake.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from pydrake.common import MemoryFile
 from pydrake.geometry import Convex, InMemoryMesh, Mesh
@@ -30,6 +32,7 @@ __all__ = [
     "convex_decomposition",
     "polygon_area",
     "extruded_obj",
+    "simplified_outline",
 ]
 
 
@@ -172,6 +175,19 @@ def extruded_obj(outline: np.ndarray, height: float) -> str:
     return "\n".join(lines + verts + normals + faces) + "\n"
 
 
+def simplified_outline(outline: np.ndarray, tolerance: float) -> np.ndarray:
+    """The outline with vertices dropped while it stays within ``tolerance`` (m) of itself."""
+    poly = _validated_outline(outline)
+    if tolerance <= 0:
+        return poly
+    scale = 1e5  # approxPolyDP works in float32 pixels; metres are too small for it
+    simple = cv2.approxPolyDP((poly * scale).astype(np.float32).reshape(-1, 1, 2),
+                              tolerance * scale, True).reshape(-1, 2) / scale
+    if len(simple) < 3 or abs(polygon_area(simple)) < 0.5 * abs(polygon_area(poly)):
+        return poly
+    return _validated_outline(simple.astype(float))
+
+
 @dataclass
 class FlatObjectSpec:
     """A flat object: an outline (m, centred on its centre of area) extruded to ``height`` (m)."""
@@ -193,10 +209,16 @@ class FlatObjectSpec:
         text = extruded_obj(self.outline, self.height)
         return Mesh(InMemoryMesh(mesh_file=MemoryFile(text, ".obj", f"{self.name}.obj")))
 
-    def collision_pieces(self) -> list[Convex]:
-        """Convex prisms covering the object (one when the outline is convex)."""
+    def collision_pieces(self, tolerance: float = 0.0005) -> list[Convex]:
+        """Convex prisms covering the object (one when the outline is convex).
+
+        The outline is first simplified to within ``tolerance`` (m) by Douglas–Peucker
+        (``cv2.approxPolyDP``): a disc of 72 vertices becomes about 18, which keeps the
+        hydroelastic contact computation several times cheaper at no visible cost.
+        """
         shapes = []
-        for k, piece in enumerate(convex_decomposition(self.outline)):
+        for k, piece in enumerate(convex_decomposition(simplified_outline(self.outline,
+                                                                          tolerance))):
             text = extruded_obj(piece, self.height)
             memory = MemoryFile(text, ".obj", f"{self.name}_piece{k}.obj")
             shapes.append(Convex(InMemoryMesh(mesh_file=memory)))

@@ -24,7 +24,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-__all__ = ["GreyCamera", "rgba_to_grey", "distortion_maps"]
+__all__ = ["GreyCamera", "ImageRecorder", "rgba_to_grey", "distortion_maps"]
 
 
 def rgba_to_grey(rgba: np.ndarray) -> np.ndarray:
@@ -119,3 +119,32 @@ class GreyCamera(LeafSystem):
     def _calc(self, context, output: AbstractValue) -> None:
         image = self.get_input_port(0).Eval(context)
         output.set_value(self.convert(np.asarray(image.data)))
+
+
+class ImageRecorder(LeafSystem):
+    """Keeps the grey image seen at each of a list of times (an operator's "take a picture").
+
+    ::
+
+                   ┌───────────────┐
+    grey_image ───→│ ImageRecorder │──→ images   (list of (time, image))
+                   └───────────────┘
+
+    A periodic update every ``period`` s (offset ``offset``) stores the current input image
+    the first time the clock has passed each requested time.
+    """
+
+    def __init__(self, times: list[float], period: float = 0.1, offset: float = 0.05):
+        super().__init__()
+        self._times = sorted(float(t) for t in times)
+        self.DeclareAbstractInputPort(
+            "grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
+        self._images = self.DeclareAbstractState(AbstractValue.Make([]))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+        self.DeclareStateOutputPort("images", self._images)
+
+    def _update(self, context, state) -> None:
+        images = list(context.get_abstract_state(self._images).get_value())
+        if len(images) < len(self._times) and context.get_time() >= self._times[len(images)]:
+            images.append((context.get_time(), self.get_input_port(0).Eval(context).copy()))
+            state.get_mutable_abstract_state(self._images).set_value(images)

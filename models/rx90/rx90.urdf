@@ -30,16 +30,16 @@
   <link name="link4">
     <inertial><origin xyz="0 0 0.12"/><mass value="8.0"/><inertia ixx="0.05" iyy="0.05" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.11" rpy="0 0 0"/><geometry><cylinder radius="0.055" length="0.22"/></geometry><material><color rgba="0.85 0.85 0.82 1"/></material></visual>
-    <visual><origin xyz="0 0 0.25" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.05" length="0.12"/></geometry><material><color rgba="0.85 0.85 0.82 1"/></material></visual>
+    <visual><origin xyz="0 0 0.25" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.03" length="0.06"/></geometry><material><color rgba="0.85 0.85 0.82 1"/></material></visual>
     <collision><origin xyz="0 0 0.08" rpy="0 0 0"/><geometry><cylinder radius="0.055" length="0.14"/></geometry></collision>
   </link>
   <link name="link5">
     <inertial><origin xyz="0 0 0.04"/><mass value="3.0"/><inertia ixx="0.005" iyy="0.005" izz="0.003" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0.045" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.06"/></geometry><material><color rgba="0.95 0.55 0.15 1"/></material></visual>
+    <visual><origin xyz="0 0 0.045" rpy="0 0 0"/><geometry><cylinder radius="0.028" length="0.06"/></geometry><material><color rgba="0.95 0.55 0.15 1"/></material></visual>
   </link>
   <link name="link6">
     <inertial><origin xyz="0 0 -0.005"/><mass value="0.5"/><inertia ixx="0.0005" iyy="0.0005" izz="0.0008" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 -0.005" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.01"/></geometry><material><color rgba="0.3 0.3 0.3 1"/></material></visual>
+    <visual><origin xyz="0 0 -0.005" rpy="0 0 0"/><geometry><cylinder radius="0.028" length="0.01"/></geometry><material><color rgba="0.3 0.3 0.3 1"/></material></visual>
   </link>
   <joint name="joint1" type="revolute"><parent link="base_link"/><child link="link1"/><origin xyz="0 0 0"/><axis xyz="0 0 1"/><limit lower="-2.7925268032" upper="2.7925268032" velocity="6.2133721371" effort="2500"/><dynamics damping="1.0"/></joint>
   <transmission type="SimpleTransmission" name="joint1_tr"><actuator name="joint1_motor"/><joint name="joint1"/><mechanicalReduction>1</mechanicalReduction></transmission>

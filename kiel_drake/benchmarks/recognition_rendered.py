@@ -1,0 +1,97 @@
+"""The recognition benchmark (report §1.4) on images rendered by Drake's overhead camera.
+
+Scenes of the report's objects (triangle block, half-circle block, arch, screw spanner,
+screw nut) and four distractors (mirrored triangle, L bracket, disc, rectangle) at random
+positions, rotations and scales (±15 %) are built as station scenarios and rendered by the
+512×512 chapter-1 camera (VTK); the model library comes from one rendered image of each model
+lying alone. The measurement itself is :func:`kiel_drake.benchmarks.recognition.run`.
+
+Ground truth (for measuring only) is the projection of each object's top-face centre of area
+through the scenario's camera, with the intrinsics Drake reports (``CameraConfig.MakeCameras``).
+Drake's pixel coordinates put the centre of pixel i at i + 0.5 (its principal point of a
+512-px image is 255.5, and a point on the optical axis lights pixel 255), OpenCV's at i, so
+half a pixel is subtracted. The camera looks straight down, so the on-screen rotation of an
+object equals its yaw on the table.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kiel_drake.benchmarks import recognition as core
+from kiel_drake.benchmarks.recognition import GroundTruth
+
+__all__ = ["render_benchmark", "run", "print_rows"]
+
+MODELS = ["triangle_block", "half_circle_block", "arch", "screw_spanner", "screw_nut"]
+DISTRACTORS = ["mirrored_triangle", "l_bracket", "disc_distractor", "rectangle_distractor"]
+HEIGHT = 0.015
+
+
+def _project(scenario, x: float, y: float, z: float) -> tuple[float, float]:
+    camera = scenario.cameras[0]
+    intrinsics = camera.MakeCameras()[0].core().intrinsics()
+    cam = camera.X_PB.translation
+    depth = cam[2] - z
+    u = intrinsics.center_x() - 0.5 + intrinsics.focal_x() * (x - cam[0]) / depth
+    v = intrinsics.center_y() - 0.5 - intrinsics.focal_y() * (y - cam[1]) / depth
+    return float(u), float(v)
+
+
+def _snapshot(objects):
+    from kiel_drake.behaviors.arrange import _scenario, _snapshot
+
+    scenario = _scenario(None, objects)
+    return _snapshot(scenario), scenario
+
+
+def render_benchmark(n_scenes: int = 40, seed: int = 0):
+    """Rendered (image, truths) scenes and model images for :func:`core.run`."""
+    from kiel_drake.robot.station import SceneObject
+    from kiel_drake.vision.shapes import SHAPES
+
+    def obj(name, shape, pose, scale=1.0):
+        return SceneObject(name=name, shape=shape, pose=list(pose), scale=scale, height=HEIGHT)
+
+    model_images = {}
+    for name in MODELS:
+        image, _ = _snapshot([obj(name, name, (0.6, 0.0, 0.0))])
+        model_images[name] = image
+    rng = np.random.default_rng(seed)
+    scenes = []
+    for k in range(n_scenes):
+        placed: list[tuple[str, tuple[float, float, float], float]] = []
+        for name in MODELS + DISTRACTORS:
+            radius = float(np.linalg.norm(SHAPES[name], axis=1).max())
+            for _ in range(500):
+                scale = float(rng.uniform(0.85, 1.15))
+                pose = (float(rng.uniform(0.36, 0.84)), float(rng.uniform(-0.24, 0.24)),
+                        float(rng.uniform(-np.pi, np.pi)))
+                r = radius * scale
+                if abs(pose[0] - 0.6) > 0.29 - r or abs(pose[1]) > 0.29 - r:
+                    continue
+                if all(np.hypot(pose[0] - p[0], pose[1] - p[1]) > r + rr + 0.01
+                       for _, p, rr in placed):
+                    placed.append((name, pose, r))
+                    break
+        objects = [obj(f"{name}_{k}", name, pose,
+                       scale=r / float(np.linalg.norm(SHAPES[name], axis=1).max()))
+                   for name, pose, r in placed]
+        image, scenario = _snapshot(objects)
+        truths = [GroundTruth(o.shape, _project(scenario, o.pose[0], o.pose[1], HEIGHT),
+                              float(np.arctan2(np.sin(o.pose[2]), np.cos(o.pose[2]))), o.scale)
+                  for o in objects]
+        scenes.append((image, truths))
+    return scenes, model_images
+
+
+def run(seed: int = 0, n_scenes: int = 40) -> list[dict]:
+    """Render the scenes and measure (rows as :func:`core.run` returns them)."""
+    scenes, model_images = render_benchmark(n_scenes, seed)
+    rows = core.run(images=scenes, model_images=model_images)
+    return [{**r, "note": f"{r['note']} (Drake-rendered)" if r.get("note") else
+             "Drake-rendered"} for r in rows]
+
+
+def print_rows(rows: list[dict]) -> None:
+    core.print_rows(rows)

@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from kiel_drake.planning.relations import (
+    PlanarPose,
+    Relation,
+    RelationSet,
+    learn_relation,
+    match_pairs,
+    restore_pose,
+)
+from kiel_drake.store import StoreError
+
+
+def _rot(t):
+    return np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+
+
+def test_learned_relation_is_invariant_and_restores_the_pose():
+    g = PlanarPose(np.array([0.70, 0.06]), -1.2, 0.0024, 0.24)
+    t = PlanarPose(np.array([0.60, 0.08]), 0.35, 0.0032, 0.23)
+    rel = learn_relation("tri", "half", g, t)
+    # The same arrangement moved, turned and scaled gives the same relation.
+    theta, shift, scale = 1.1, np.array([-0.2, 0.1]), 1.3
+    def move(p):
+        return PlanarPose(_rot(theta) @ p.center * scale + shift, p.theta + theta,
+                          p.area * scale**2, p.length * scale)
+    rel2 = learn_relation("tri", "half", move(g), move(t))
+    assert np.isclose(rel2.phi, rel.phi) and np.allclose(rel2.v, rel.v)
+    # Restoring against the moved target gives the moved grasped pose.
+    centre, angle = restore_pose(rel, move(t), g.area * scale**2)
+    assert np.allclose(centre, move(g).center)
+    assert np.isclose(np.cos(angle - move(g).theta), 1.0)
+
+
+def test_match_pairs_threshold_and_deterministic_ties():
+    rels = RelationSet([Relation("a", "b", 0.1, 0.0, np.array([0.1, 0.0]))])
+    # objects 0 and 2 both look like "a", object 1 like "b": two equally good pairs.
+    table = {(0, "a"): 0.05, (2, "a"): 0.05, (1, "b"): 0.02}
+    matches = match_pairs(3, rels, lambda i, n: table.get((i, n), 1.0), threshold=0.2)
+    assert [(m.grasped_index, m.target_index) for m in matches] == [(0, 1), (2, 1)]
+    assert matches[0].distance == pytest.approx(0.05)
+    assert match_pairs(3, rels, lambda i, n: table.get((i, n), 1.0), threshold=0.04) == []
+
+
+def test_relation_set_round_trip_and_corrupt_file(tmp_path):
+    path = tmp_path / "rel.json"
+    RelationSet([Relation("a", "b", 0.1, 0.015, np.array([0.1, -0.2]))]).save(path)
+    back = RelationSet.load(path)
+    assert len(back) == 1 and back.relations[0].z == pytest.approx(0.015)
+    text = path.read_text()
+    path.write_text(text.replace('"phi"', '"phu"'))
+    with pytest.raises(StoreError):
+        RelationSet.load(path)

@@ -1,0 +1,43 @@
+import cv2
+import numpy as np
+import pytest
+
+from kiel_drake.vision.grasped import grasped_object_index, gripper_hull
+
+
+def _scene(finger_gap: int) -> np.ndarray:
+    image = np.full((200, 200), 90, np.uint8)
+    cv2.rectangle(image, (90, 80), (110, 120), 230, -1)  # the object under the gripper
+    cv2.rectangle(image, (20, 20), (50, 40), 230, -1)  # another object
+    for side in (-1, 1):  # two bright finger plates moving towards the object
+        x = 100 + side * finger_gap
+        cv2.rectangle(image, (x - 3, 70), (x + 3, 130), 250, -1)
+    return image
+
+
+def test_hull_of_closing_fingers_selects_the_grasped_object():
+    hull = gripper_hull(_scene(30), _scene(14))
+    assert hull.found
+    assert hull.difference.max() > 100
+    polygons = [np.array([[20, 20], [50, 20], [50, 40], [20, 40]], float),
+                np.array([[90, 80], [110, 80], [110, 120], [90, 120]], float)]
+    assert grasped_object_index(hull.hull, polygons, (200, 200)) == 1
+
+
+def test_nothing_moved_gives_empty_hull():
+    hull = gripper_hull(_scene(20), _scene(20))
+    assert not hull.found
+    assert grasped_object_index(hull.hull, [np.zeros((3, 2))], (200, 200)) is None
+
+
+def test_object_far_from_the_hull_is_not_grasped():
+    hull = gripper_hull(_scene(30), _scene(14))
+    far = [np.array([[150, 150], [180, 150], [180, 180], [150, 180]], float)]
+    assert grasped_object_index(hull.hull, far, (200, 200)) is None
+
+
+def test_bad_images_rejected():
+    with pytest.raises(ValueError):
+        gripper_hull(np.zeros((10, 10), np.uint8), np.zeros((10, 12), np.uint8))
+    with pytest.raises(ValueError):
+        gripper_hull(np.zeros((10, 10), np.float32), np.zeros((10, 10), np.float32))
