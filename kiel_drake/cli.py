@@ -280,14 +280,16 @@ def _bench_module(name: str) -> Callable:
 BENCHES: dict[str, tuple[str, Callable]] = {
     "sim": ("real-time factor of the pick-place episode with a 512x512 camera", bench_sim),
 }
-for _name, _text in (
-    ("recognition", "turning-function recogniser vs Hu moments, accuracy and speed"),
-    ("snake", "snake rules vs scikit-image active_contour"),
-    ("rbf", "HME reconstruction and IK mixture"),
-    ("tracking", "gripper tracking rate"),
+for _name, _module, _text in (
+    ("recognition", "recognition_rendered",
+     "recogniser vs Hu moments on Drake-rendered overhead images"),
+    ("recognition-synthetic", "recognition", "the same on synthetic images (no Drake)"),
+    ("snake", "snake", "snake rules vs scikit-image active_contour"),
+    ("rbf", "rbf", "HME reconstruction and IK mixture (synthetic calibration)"),
+    ("tracking", "tracking", "gripper tracking rate and reference-point accuracy"),
 ):
-    if (Path(__file__).parent / "benchmarks" / f"{_name}.py").is_file():
-        BENCHES[_name] = (_text, _bench_module(_name))
+    if (Path(__file__).parent / "benchmarks" / f"{_module}.py").is_file():
+        BENCHES[_name] = (_text, _bench_module(_module))
 
 
 # --------------------------------------------------------------------------- main

@@ -73,15 +73,16 @@ def gripper_hull(
 
 def grasped_object_index(
     hull: np.ndarray, polygons: Sequence[np.ndarray], image_shape: tuple[int, int],
-    margin: int = 12,
+    margin: int = 12, max_gap: float = 40.0,
 ) -> int | None:
-    """Index of the polygon that intersects or lies inside ``hull`` (largest overlap), or None.
+    """Index of the polygon that intersects or lies inside ``hull``, or None (§1.5).
 
-    Polygons and hull are (N, 2) image points (u, v); overlap is counted on the pixel grid.
-    The hull is grown by ``margin`` px first: seen from above, the arm hides most of the
-    closing fingers, and what stays visible of them (the ends of the finger plates) can lie
-    a few pixels beside the object they close on. An addition to §1.5; 0 gives the report's
-    strict test.
+    Polygons and hull are (N, 2) image points (u, v); overlap is counted on the pixel grid
+    and the largest overlap wins. The hull is grown by ``margin`` px first. Seen from above,
+    the wrist hides the inner parts of the closing fingers, so what moves in the difference
+    image can be only the ends of the finger plates, beside the object they close on: when
+    no polygon overlaps, the nearest one within ``max_gap`` px of the hull is taken. Both
+    are additions to the report's strict test (``margin=0, max_gap=0`` restores it).
     """
     hull = np.asarray(hull, dtype=float)
     if len(hull) < 3 or not polygons:
@@ -93,11 +94,19 @@ def grasped_object_index(
         size = 2 * int(margin) + 1
         hull_mask = cv2.dilate(hull_mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
                                                                     (size, size)))
+    # Distance of every pixel from the (grown) hull, for the nearest-polygon fallback.
+    distance = cv2.distanceTransform((1 - hull_mask).astype(np.uint8), cv2.DIST_L2, 5)
     best, best_overlap = None, 0
+    nearest, nearest_gap = None, float(max_gap)
     for index, polygon in enumerate(polygons):
         mask = np.zeros((h, w), np.uint8)
         cv2.fillPoly(mask, [np.round(np.asarray(polygon)).astype(np.int32)], 1)
         overlap = int(np.count_nonzero(mask & hull_mask))
         if overlap > best_overlap:
             best, best_overlap = index, overlap
-    return best
+        inside = mask.astype(bool)
+        if inside.any():
+            gap = float(distance[inside].min())
+            if gap <= nearest_gap:
+                nearest, nearest_gap = index, gap
+    return best if best is not None else nearest

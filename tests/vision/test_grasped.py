@@ -32,7 +32,7 @@ def test_nothing_moved_gives_empty_hull():
 
 def test_object_far_from_the_hull_is_not_grasped():
     hull = gripper_hull(_scene(30), _scene(14))
-    far = [np.array([[150, 150], [180, 150], [180, 180], [150, 180]], float)]
+    far = [np.array([[178, 178], [199, 178], [199, 199], [178, 199]], float)]
     assert grasped_object_index(hull.hull, far, (200, 200)) is None
 
 
@@ -41,3 +41,12 @@ def test_bad_images_rejected():
         gripper_hull(np.zeros((10, 10), np.uint8), np.zeros((10, 12), np.uint8))
     with pytest.raises(ValueError):
         gripper_hull(np.zeros((10, 10), np.float32), np.zeros((10, 10), np.float32))
+
+
+def test_partly_hidden_fingers_still_name_the_nearest_object():
+    # Only the plate ends moved (the wrist hid the rest): the hull lies beside the object.
+    hull = np.array([[120, 60], [130, 60], [130, 70], [120, 70]], float)
+    near = np.array([[90, 80], [110, 80], [110, 120], [90, 120]], float)
+    far = np.array([[20, 150], [50, 150], [50, 180], [20, 180]], float)
+    assert grasped_object_index(hull, [far, near], (200, 200)) == 1
+    assert grasped_object_index(hull, [far, near], (200, 200), margin=0, max_gap=0) is None
