@@ -64,6 +64,7 @@ def write_png(path: Path, image: np.ndarray) -> Path:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data.tobytes())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except OSError as err:
         raise CommandError(f"cannot write {path}: {err.strerror or err}") from None
@@ -221,6 +222,24 @@ BEHAVIOURS: dict[str, tuple[str, Callable]] = {
 }
 
 
+# --------------------------------------------------------------------------- demo
+def run_demo_command(args) -> int:
+    from kiel_drake.demo import SECTIONS, run_demo, summary_rows
+
+    only = None
+    if args.only:
+        only = [k.strip() for k in args.only.split(",") if k.strip()]
+        unknown = sorted(set(only) - {s[0] for s in SECTIONS})
+        if unknown:
+            raise CommandError(f"unknown behaviour(s) {', '.join(unknown)} (known: "
+                               f"{', '.join(s[0] for s in SECTIONS)})")
+    sections, ok = run_demo(Path(args.out), only=only, record=not args.no_record,
+                            log=lambda m: print(m, flush=True))
+    print_table(summary_rows(sections), title="\ndemo summary")
+    print(f"open {Path(args.out) / 'index.html'}")
+    return 0 if ok else 1
+
+
 # --------------------------------------------------------------------------- evaluate
 def evaluate_arrange(args) -> int:
     out = Path(args.out) / "evaluate_arrange"
@@ -304,7 +323,7 @@ def _parser() -> argparse.ArgumentParser:
         f"benchmarks (kiel-drake bench NAME):\n{benches}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{run,evaluate,bench}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{demo,run,evaluate,bench}")
     run = sub.add_parser("run", help="run a behaviour on its default scene")
     run.add_argument("behaviour", help=f"one of: {', '.join(BEHAVIOURS)}")
     run.add_argument("--meshcat", action="store_true", help="show the episode in Meshcat")
@@ -319,6 +338,12 @@ def _parser() -> argparse.ArgumentParser:
                      help="arrange: redo modelling and calibration even if saved")
     run.add_argument("--pick", default=None, help="pick-place: pick pose x,y,yaw")
     run.add_argument("--place", default=None, help="pick-place: place pose x,y,yaw")
+    demo = sub.add_parser("demo", help="run every behaviour, write OUT/index.html")
+    demo.add_argument("--out", default="kiel_out", help="output folder (default ./kiel_out)")
+    demo.add_argument("--only", default=None,
+                      help="comma-separated behaviours (pick_place,arrange,boundary,...)")
+    demo.add_argument("--no-record", action="store_true",
+                      help="skip the Meshcat recordings")
     evaluate = sub.add_parser("evaluate", help="evaluate a behaviour over random trials")
     evaluate.add_argument("behaviour", help=f"one of: {', '.join(EVALUATIONS)}")
     evaluate.add_argument("--trials", type=int, default=20)
@@ -349,6 +374,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.trials < 1:
                 raise CommandError("--trials must be at least 1")
             return BEHAVIOURS[args.behaviour][1](args)
+        if args.command == "demo":
+            return run_demo_command(args)
         if args.command == "evaluate":
             if args.behaviour not in EVALUATIONS:
                 raise CommandError(f"unknown evaluation '{args.behaviour}' "

@@ -367,8 +367,10 @@ def build_station(
         builder.ExportOutput(sensor.GetOutputPort("color_image"), f"{config.name}.rgba")
 
     if meshcat is not None:
+        # 20 Hz is plenty to watch, and keeps a recorded episode's page small.
         MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+            builder, scene_graph, meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, publish_period=0.05),
         )
     diagram = builder.Build()
     diagram.set_name(name)
