@@ -215,11 +215,38 @@ def run_arrange(args) -> int:
     return 0 if all(r["success"] for r in rows) else 1
 
 
+def _helper_run(module: str) -> Callable:
+    """``run`` for behaviour modules exposing ``cli_run(out, seed, log) -> (rows, ok)``."""
+
+    def run(args) -> int:
+        import importlib
+        import inspect
+
+        mod = importlib.import_module(f"kiel_drake.behaviors.{module}")
+        kwargs = {"log": lambda m: print(m, flush=True)}
+        if "meshcat" in inspect.signature(mod.cli_run).parameters:
+            kwargs["meshcat"] = _meshcat(args)
+        out = Path(args.out) / module
+        rows, ok = mod.cli_run(out, args.seed, **kwargs)
+        print_table(rows, title=f"\n{module}: measured")
+        print(f"figures in {out}/")
+        return 0 if ok else 1
+
+    return run
+
+
 BEHAVIOURS: dict[str, tuple[str, Callable]] = {
     "pick-place": ("pick a block at a given pose and place it at a given pose", run_pick_place),
     "arrange": ("chapter 1: learn a spatial relation by demonstration and restore it",
                 run_arrange),
 }
+for _name, _module, _text in (
+    ("boundary", "boundary", "chapter 2: snake boundary extraction and boundary following"),
+    ("spanner", "spanner", "chapter 3: learn a spanner trajectory from stereo images"),
+    ("fridge", "fridge", "chapter 4: navigate into a refrigerator with RBF networks"),
+):
+    if (Path(__file__).parent / "behaviors" / f"{_module}.py").is_file():
+        BEHAVIOURS[_name] = (_text, _helper_run(_module))
 
 
 # --------------------------------------------------------------------------- demo
@@ -296,14 +323,23 @@ def _bench_module(name: str) -> Callable:
     return run
 
 
+def bench_snake(args) -> int:
+    from kiel_drake.behaviors.boundary import cli_bench
+    from kiel_drake.benchmarks.snake import print_rows
+
+    print_rows(cli_bench(seed=args.seed))
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable]] = {
     "sim": ("real-time factor of the pick-place episode with a 512x512 camera", bench_sim),
+    "snake": ("snake rules vs scikit-image on rendered and synthetic images", bench_snake),
 }
 for _name, _module, _text in (
     ("recognition", "recognition_rendered",
      "recogniser vs Hu moments on Drake-rendered overhead images"),
     ("recognition-synthetic", "recognition", "the same on synthetic images (no Drake)"),
-    ("snake", "snake", "snake rules vs scikit-image active_contour"),
+    ("snake-synthetic", "snake", "snake rules vs scikit-image on synthetic images"),
     ("rbf", "rbf", "HME reconstruction and IK mixture (synthetic calibration)"),
     ("tracking", "tracking", "gripper tracking rate and reference-point accuracy"),
 ):

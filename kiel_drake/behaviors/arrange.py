@@ -207,6 +207,25 @@ def calibrate(library: ModelLibrary, camera_size: int | None = None, speed: floa
     return calibration, rows
 
 
+def calibrate_from_snapshots(library: ModelLibrary, camera_size: int | None = None
+                             ) -> PlaneCalibration:
+    """The same homography from images of the block put at the nine positions by hand.
+
+    A quick stand-in for :func:`calibrate` (no robot motion) for tests, notebooks and
+    behaviour 2; ``library`` must hold the calibration block's model.
+    """
+    points = []
+    for pose in calibration_positions():
+        image = _snapshot(_scenario(camera_size, [_scene_object(
+            "calibration_block", "calibration_block", pose)]))
+        found = [r for r in recognise_image(image, library) if r.model == "calibration_block"]
+        if len(found) != 1:
+            raise RuntimeError(f"calibration: the block was not found once at {pose[:2]}")
+        points.append(found[0].centroid)
+    table = np.array([p[:2] for p in calibration_positions()])
+    return fit_plane_calibration(np.array(points), table)
+
+
 def _rotate(theta: float, v: np.ndarray) -> np.ndarray:
     c, s = np.cos(theta), np.sin(theta)
     return np.array([[c, -s], [s, c]]) @ np.asarray(v)

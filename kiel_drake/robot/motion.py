@@ -134,6 +134,34 @@ class MotionPlan:
         self._append(qs, self._stretch(qs, duration))
         return self
 
+    def follow_tcp_path(self, poses: list[RigidTransform], speed: float) -> MotionPlan:
+        """Move the TCP through ``poses`` (a polyline, from the current pose) at ``speed`` m/s.
+
+        One minimum-jerk time scaling over the whole arc length (peak speed ``speed``), so
+        the tool glides through the intermediate points without stopping.
+        """
+        if speed <= 0 or not poses:
+            raise ValueError("follow_tcp_path needs poses and a positive speed")
+        chain = [self.tcp_end(), *poses]
+        points = np.array([X.translation() for X in chain])
+        cumulative = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+        total = float(cumulative[-1])
+        if total < 1e-9:
+            return self
+        duration = 1.875 * total / speed
+        n = max(2, int(np.ceil(duration / _SAMPLE_DT)))
+        qs: list[np.ndarray] = []
+        q_prev = self.q_end
+        for s in total * _min_jerk(np.arange(1, n + 1) / n):
+            k = int(np.clip(np.searchsorted(cumulative, s) - 1, 0, len(chain) - 2))
+            span = cumulative[k + 1] - cumulative[k]
+            f = 0.0 if span < 1e-12 else float((s - cumulative[k]) / span)
+            X = _interpolate_pose(chain[k], chain[k + 1], f)
+            q_prev = inverse_kinematics(flange_from_tcp(X), q_near=q_prev)[0]
+            qs.append(q_prev)
+        self._append(qs, self._stretch(qs, duration))
+        return self
+
     def move_joints(self, q_goal: np.ndarray, duration: float) -> MotionPlan:
         """Joint-space minimum-jerk move to ``q_goal``."""
         q_goal = np.asarray(q_goal, dtype=float)
