@@ -34,7 +34,7 @@ from kiel_drake.behaviors.arrange import (
 )
 from kiel_drake.benchmarks.snake import convex_hull_polygon, hausdorff, mean_distance
 from kiel_drake.robot.kinematics import forward_kinematics
-from kiel_drake.robot.station import build_station
+from kiel_drake.robot.station import build_station, project_to_overhead_image
 from kiel_drake.systems.boundary import TIP_BELOW_TCP, BoundaryFollower
 from kiel_drake.systems.camera import GreyCamera, ImageRecorder
 from kiel_drake.systems.snake import Snake
@@ -92,17 +92,6 @@ def initial_points(region, calibration: PlaneCalibration, spacing_px: float = 5.
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing_px)))
         points += [a + (b - a) * k / n for k in range(n)]
     return np.array(points)
-
-
-def _project_truth(polygon_m: np.ndarray, scenario, z: float) -> np.ndarray:
-    """Ground-truth outline in the image through the camera model (for measuring only)."""
-    camera = scenario.cameras[0]
-    intrinsics = camera.MakeCameras()[0].core().intrinsics()
-    c = camera.X_PB.translation
-    depth = c[2] - z
-    u = intrinsics.center_x() - 0.5 + intrinsics.focal_x() * (polygon_m[:, 0] - c[0]) / depth
-    v = intrinsics.center_y() - 0.5 - intrinsics.focal_y() * (polygon_m[:, 1] - c[1]) / depth
-    return np.c_[u, v]
 
 
 def _distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
@@ -184,7 +173,8 @@ def run_episode(spec: BoundaryScene, calibration: PlaneCalibration, *, follow: b
     snake_out = snake_system.GetOutputPort("contour").Eval(
         snake_system.GetMyContextFromRoot(context)).copy()
     image = recorder.get_output_port().Eval(recorder.GetMyContextFromRoot(context))[0][1]
-    truth_px = _project_truth(spec.truth, scenario, scenario.table_height + OBJECT_HEIGHT)
+    truth_px = project_to_overhead_image(scenario, spec.truth,
+                                         scenario.table_height + OBJECT_HEIGHT)
     found = len(snake_out) >= 3
     result = BoundaryResult(
         spec.name, spec.rule, found, status.message or "no boundary found",

@@ -7,11 +7,9 @@ positions, rotations and scales (±15 %) are built as station scenarios and rend
 lying alone. The measurement itself is :func:`kiel_drake.benchmarks.recognition.run`.
 
 Ground truth (for measuring only) is the projection of each object's top-face centre of area
-through the scenario's camera, with the intrinsics Drake reports (``CameraConfig.MakeCameras``).
-Drake's pixel coordinates put the centre of pixel i at i + 0.5 (its principal point of a
-512-px image is 255.5, and a point on the optical axis lights pixel 255), OpenCV's at i, so
-half a pixel is subtracted. The camera looks straight down, so the on-screen rotation of an
-object equals its yaw on the table.
+through the scenario's camera (:func:`kiel_drake.robot.station.project_to_overhead_image`).
+The camera looks straight down, so the on-screen rotation of an object equals its yaw on the
+table.
 """
 
 from __future__ import annotations
@@ -28,16 +26,6 @@ DISTRACTORS = ["mirrored_triangle", "l_bracket", "disc_distractor", "rectangle_d
 HEIGHT = 0.015
 
 
-def _project(scenario, x: float, y: float, z: float) -> tuple[float, float]:
-    camera = scenario.cameras[0]
-    intrinsics = camera.MakeCameras()[0].core().intrinsics()
-    cam = camera.X_PB.translation
-    depth = cam[2] - z
-    u = intrinsics.center_x() - 0.5 + intrinsics.focal_x() * (x - cam[0]) / depth
-    v = intrinsics.center_y() - 0.5 - intrinsics.focal_y() * (y - cam[1]) / depth
-    return float(u), float(v)
-
-
 def _snapshot(objects):
     from kiel_drake.behaviors.arrange import _scenario, _snapshot
 
@@ -47,7 +35,7 @@ def _snapshot(objects):
 
 def render_benchmark(n_scenes: int = 40, seed: int = 0):
     """Rendered (image, truths) scenes and model images for :func:`core.run`."""
-    from kiel_drake.robot.station import SceneObject
+    from kiel_drake.robot.station import SceneObject, project_to_overhead_image
     from kiel_drake.vision.shapes import SHAPES
 
     def obj(name, shape, pose, scale=1.0):
@@ -78,7 +66,8 @@ def render_benchmark(n_scenes: int = 40, seed: int = 0):
                        scale=r / float(np.linalg.norm(SHAPES[name], axis=1).max()))
                    for name, pose, r in placed]
         image, scenario = _snapshot(objects)
-        truths = [GroundTruth(o.shape, _project(scenario, o.pose[0], o.pose[1], HEIGHT),
+        truths = [GroundTruth(o.shape, tuple(project_to_overhead_image(
+                                  scenario, o.pose[:2], HEIGHT)[0]),
                               float(np.arctan2(np.sin(o.pose[2]), np.cos(o.pose[2]))), o.scale)
                   for o in objects]
         scenes.append((image, truths))

@@ -377,6 +377,25 @@ def build_station(
     return diagram
 
 
+def project_to_overhead_image(scenario: Scenario, xy: np.ndarray, z: float,
+                              camera: int = 0) -> np.ndarray:
+    """Image points (u, v) of table points (x, y) at height z, through a downward camera.
+
+    For measuring only (ground truth in the image), never for the loop. Uses the
+    intrinsics Drake reports; Drake puts the centre of pixel i at i + 0.5 (OpenCV at i), so
+    half a pixel is subtracted. Valid for the scenarios' cameras looking straight down with
+    image u along world x and v along world −y (``rotation: !Rpy {deg: [180, 0, 0]}``).
+    """
+    config = scenario.cameras[camera]
+    intrinsics = config.MakeCameras()[0].core().intrinsics()
+    c = config.X_PB.translation
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    depth = c[2] - z
+    u = intrinsics.center_x() - 0.5 + intrinsics.focal_x() * (xy[:, 0] - c[0]) / depth
+    v = intrinsics.center_y() - 0.5 - intrinsics.focal_y() * (xy[:, 1] - c[1]) / depth
+    return np.c_[u, v]
+
+
 def station_plant(station: Diagram) -> MultibodyPlant:
     """The MultibodyPlant inside a station (for setting poses and measuring results)."""
     return station.GetSubsystemByName("plant")
