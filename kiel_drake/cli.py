@@ -249,6 +249,17 @@ for _name, _module, _text in (
         BEHAVIOURS[_name] = (_text, _helper_run(_module))
 
 
+def _helper_bench(module: str) -> Callable:
+    def run(args) -> int:
+        import importlib
+
+        rows = importlib.import_module(f"kiel_drake.behaviors.{module}").cli_bench(args.seed)
+        print_table(rows, title=f"bench {module}")
+        return 0
+
+    return run
+
+
 # --------------------------------------------------------------------------- demo
 def run_demo_command(args) -> int:
     from kiel_drake.demo import SECTIONS, run_demo, summary_rows
@@ -345,6 +356,12 @@ for _name, _module, _text in (
 ):
     if (Path(__file__).parent / "benchmarks" / f"{_module}.py").is_file():
         BENCHES[_name] = (_text, _bench_module(_module))
+
+
+for _name, _text in (("spanner", "stereo tracking rate and calibration on rendered images"),
+                     ("fridge", "IK mixture vs Drake IK, HME reconstruction on rendered images")):
+    if (Path(__file__).parent / "behaviors" / f"{_name}.py").is_file():
+        BENCHES[_name] = (_text, _helper_bench(_name))
 
 
 # --------------------------------------------------------------------------- main

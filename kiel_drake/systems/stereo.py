@@ -1,0 +1,206 @@
+"""Stereo gripper tracking and reconstruction as Drake systems (report §3.3–3.4, Fig. 11–12).
+
+Thin LeafSystems over the pure modules :mod:`kiel_drake.vision.gripper_tracker` (§3.3: SSD
+search of the gripper patch, reference point from the middle and end straight lines) and
+:mod:`kiel_drake.vision.stereo` (§3.4: ``a = (PᵀP)⁻¹ Pᵀ b``). No algorithm lives here.
+
+* :class:`GripperTracker` — one pure tracker per camera, run on a periodic update;
+* :class:`StereoReconstructor` — the stereo image point (u1, v1, u2, v2) → 3-D point in
+  robot coordinates with a learned :class:`~kiel_drake.vision.stereo.StereoCalibration`.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from kiel_drake.vision import gripper_tracker as gt
+from kiel_drake.vision.stereo import StereoCalibration
+
+__all__ = ["StereoTrackState", "GripperTracker", "StereoReconstructor"]
+
+
+@dataclass
+class StereoTrackState:
+    """What :class:`GripperTracker` holds between updates.
+
+    Attributes
+    ----------
+    trackers : list of pure GripperTracker or None
+        One per camera (left, right); None before the first update.
+    results : list of TrackResult or None
+        The latest result per camera.
+    points : (2, 2) ndarray
+        Latest (u, v) per camera (the last good position when lost).
+    found, lost : (2,) bool ndarray
+        Per camera: reference point determined geometrically / gripper lost.
+    updates : int
+        Number of updates run.
+    """
+
+    trackers: list | None = None
+    results: list = field(default_factory=lambda: [None, None])
+    points: np.ndarray = field(default_factory=lambda: np.full((2, 2), np.nan))
+    found: np.ndarray = field(default_factory=lambda: np.zeros(2, bool))
+    lost: np.ndarray = field(default_factory=lambda: np.zeros(2, bool))
+    updates: int = 0
+
+
+class GripperTracker(LeafSystem):
+    """Track the gripper reference point in the left and right camera (§3.3, Fig. 12).
+
+    ::
+
+                        ┌────────────────┐
+        left_image ────→│                │──→ image_points  (4: u1, v1, u2, v2)
+        right_image ───→│ GripperTracker │──→ found         (2: left, right; 1.0 = found)
+                        │                │──→ lost          (2: left, right; 1.0 = lost)
+                        │                │──→ track_state   (abstract StereoTrackState)
+                        └────────────────┘
+
+    Images are abstract ``(H, W)`` uint8 arrays (e.g. from
+    :class:`~kiel_drake.systems.camera.GreyCamera`). Both sequences are analysed the same
+    way and independently (§3.3). At the first update at or after ``start_time`` each
+    camera's tracker is started from ``initial_points`` (the approximate reference point in
+    the first image — marked by the operator, or predicted from a calibration and the arm's
+    joint angles) with the patch cut around it; every later update searches outwards from
+    the previous position. Before that the outputs hold ``initial_points`` with
+    found = lost = 0. When a camera loses the gripper (left the view, occluded) its
+    ``lost`` flag is 1 and its point is the last good position.
+
+    Parameters
+    ----------
+    initial_points : (2, 2) array_like
+        Approximate reference point (u, v) in the left and right first image.
+    period, offset : float
+        Update period and phase (s); match the cameras' frame rate.
+    start_time : float
+        Time of the first tracked image pair.
+    patch_size : int
+        Side n of the n×n gripper patch.
+    grasped : bool
+        An object is held between the fingers (top-face heuristic of Fig. 16).
+    tracker_options : dict, optional
+        Further keyword arguments of the pure tracker (search radii, scores).
+    """
+
+    def __init__(
+        self,
+        initial_points: np.ndarray,
+        *,
+        period: float = 0.1,
+        offset: float = 0.0,
+        start_time: float = 0.0,
+        patch_size: int = 49,
+        grasped: bool = False,
+        tracker_options: dict | None = None,
+    ) -> None:
+        super().__init__()
+        pts = np.asarray(initial_points, dtype=float)
+        if pts.shape != (2, 2) or not np.all(np.isfinite(pts)):
+            raise ValueError(
+                f"initial_points must be a finite (2, 2) array of (u, v) rows, got {pts.shape}"
+            )
+        if not period > 0:
+            raise ValueError(f"period must be > 0, got {period}")
+        if isinstance(patch_size, bool) or not isinstance(patch_size, (int, np.integer)):
+            raise TypeError(f"patch_size must be an int, got {type(patch_size).__name__}")
+        self._initial = pts.copy()
+        self._start = float(start_time)
+        self._patch = int(patch_size)
+        self._grasped = bool(grasped)
+        self._options = dict(tracker_options or {})
+        blank = AbstractValue.Make(np.zeros((1, 1), np.uint8))
+        self.DeclareAbstractInputPort("left_image", blank)
+        self.DeclareAbstractInputPort("right_image", blank)
+        init = StereoTrackState(points=pts.copy())
+        self._state = self.DeclareAbstractState(AbstractValue.Make(init))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+        self.DeclareVectorOutputPort("image_points", 4, self._calc_points)
+        self.DeclareVectorOutputPort("found", 2, self._calc_found)
+        self.DeclareVectorOutputPort("lost", 2, self._calc_lost)
+        self.DeclareStateOutputPort("track_state", self._state)
+
+    def _get(self, context) -> StereoTrackState:
+        return context.get_abstract_state(self._state).get_value()
+
+    def _update(self, context, state) -> None:
+        if context.get_time() < self._start - 1e-9:
+            return
+        old = self._get(context)
+        images = [self.get_input_port(k).Eval(context) for k in (0, 1)]
+        new = StereoTrackState(
+            trackers=None if old.trackers is None else copy.deepcopy(old.trackers),
+            results=[None, None],
+            points=old.points.copy(),
+            found=np.zeros(2, bool),
+            lost=np.zeros(2, bool),
+            updates=old.updates + 1,
+        )
+        starting = new.trackers is None
+        if starting:
+            new.trackers = [None, None]
+        for k, image in enumerate(images):
+            if not isinstance(image, np.ndarray) or image.ndim != 2 or min(image.shape) < 16:
+                raise ValueError(
+                    f"{self.get_input_port(k).get_name()} must carry an (H, W) uint8 image, "
+                    f"got {getattr(image, 'shape', type(image).__name__)}"
+                )
+            if starting:
+                new.trackers[k] = gt.GripperTracker.from_image(
+                    image, self._initial[k], self._patch, grasped=self._grasped,
+                    **self._options,
+                )
+                res = new.trackers[k].update(image)
+            else:
+                res = new.trackers[k].update(image)
+            new.results[k] = res
+            new.points[k] = res.point
+            new.found[k] = res.found
+            new.lost[k] = res.lost
+        state.get_mutable_abstract_state(self._state).set_value(new)
+
+    def _calc_points(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._get(context).points.ravel())
+
+    def _calc_found(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._get(context).found.astype(float))
+
+    def _calc_lost(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._get(context).lost.astype(float))
+
+
+class StereoReconstructor(LeafSystem):
+    """Reconstruct the reference point in robot coordinates (§3.4, ``a = (PᵀP)⁻¹ Pᵀ b``).
+
+    ::
+
+                         ┌─────────────────────┐
+        image_points ───→│ StereoReconstructor │──→ position  (3: x, y, z in metres)
+                         └─────────────────────┘
+
+    ``image_points`` is ``(u1, v1, u2, v2)``; ``position`` is NaN when the two rays are
+    (numerically) parallel.
+    """
+
+    def __init__(self, calibration: StereoCalibration) -> None:
+        super().__init__()
+        if not isinstance(calibration, StereoCalibration):
+            raise TypeError(
+                f"calibration must be a StereoCalibration, got {type(calibration).__name__}"
+            )
+        self._calibration = calibration
+        self.DeclareVectorInputPort("image_points", 4)
+        self.DeclareVectorOutputPort("position", 3, self._calc)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        x = np.asarray(self.get_input_port(0).Eval(context), dtype=float)
+        if not np.all(np.isfinite(x)):
+            output.SetFromVector(np.full(3, np.nan))
+            return
+        X = self._calibration.triangulate(x[None, :2], x[None, 2:])
+        output.SetFromVector(X[0])

@@ -1,0 +1,310 @@
+"""Executing a learned trajectory structure as Drake systems (report §3.5.2, Fig. 20–22).
+
+Thin LeafSystems over :mod:`kiel_drake.planning.trajectory`:
+
+* :class:`TrajectoryAttractor` — places the structure at the start point and orientation
+  (§3.5.2, Fig. 20) and, from the *measured* gripper position (the stereo reconstruction
+  of the tracked reference point), lets node after node attract the gripper with the
+  plane-passing test of Fig. 21; the orientation is the distance-weighted mean φ' of the
+  neighbouring nodes' φ. A node the gripper cannot reach (an obstacle there) is handed over
+  to the next one, which draws the gripper back to the trajectory (Fig. 22b).
+* :class:`ArmCommander` — joint commands for the RX90: a prepared joint trajectory until
+  the hand-over time, then the closed-form IK of the attractor's TCP pose, ramped linearly
+  over each update period so that the joint-state interpolator sees no steps.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from kiel_drake.planning.trajectory import (
+    AttractorState,
+    TrajectoryStructure,
+    orientation_direction,
+)
+from kiel_drake.robot.kinematics import UnreachablePoseError, inverse_kinematics
+from kiel_drake.robot.motion import flange_from_tcp
+
+__all__ = ["AttractorStatus", "TrajectoryAttractor", "ArmCommander", "tcp_for_reference"]
+
+
+def tcp_for_reference(
+    position: np.ndarray, yaw: float, reference_in_tcp: np.ndarray
+) -> RigidTransform:
+    """TCP pose pointing down, turned by ``yaw``, that puts the reference point at
+    ``position`` (the reference point sits at ``reference_in_tcp`` in the TCP frame)."""
+    R = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(math.pi)
+    p = np.asarray(position, float) - R.multiply(np.asarray(reference_in_tcp, float))
+    return RigidTransform(R, p)
+
+
+@dataclass
+class AttractorStatus:
+    """State of :class:`TrajectoryAttractor` (copied on every update).
+
+    Attributes
+    ----------
+    started : bool
+        The structure has been placed.
+    attractor : AttractorState or None
+        Placed nodes, current attractor index, skipped nodes.
+    nodes : (m, 3) ndarray
+        Placed node positions (empty before the start).
+    target_index : int
+        Current attracting node (0-based).
+    phi : float
+        Interpolated orientation φ'.
+    done : bool
+        The last node's plane has been reached.
+    measured : (3,) ndarray
+        Last measured position.
+    commanded : (3,) ndarray
+        Commanded reference-point position.
+    tcp_pose : RigidTransform or None
+        Commanded TCP pose.
+    history : list of (t, measured, target_index)
+        Every update, for plotting.
+    """
+
+    started: bool = False
+    attractor: AttractorState | None = None
+    nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    target_index: int = 1
+    phi: float = 0.0
+    done: bool = False
+    measured: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    commanded: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    tcp_pose: RigidTransform | None = None
+    history: list = field(default_factory=list)
+
+
+class TrajectoryAttractor(LeafSystem):
+    """Node-by-node attraction along a placed trajectory structure (§3.5.2, Fig. 21–22).
+
+    ::
+
+                     ┌─────────────────────┐
+        position ───→│                     │──→ commanded_position (3)
+                     │ TrajectoryAttractor │──→ target             (5: index, x, y, z, φ')
+                     │                     │──→ tcp_pose           (abstract RigidTransform)
+                     │                     │──→ done               (1)
+                     │                     │──→ status             (abstract AttractorStatus)
+                     └─────────────────────┘
+
+    ``position`` is the measured gripper reference point (metres, robot coordinates).
+    At the first update at or after ``start_time`` the structure is placed with its first
+    node at ``start`` (or, if None, at the measured position) and rotated by
+    ``(φ_xy, φ_xz, φ_yz)``; the second node attracts first. On every update the plane test
+    advances the attractor, and the commanded position is the measured one moved by at
+    most ``step`` towards the attracting node (a simple visual servo). The commanded tool
+    pose keeps the gripper pointing down, turned so that the unit vector of the node
+    orientation φ' (in the placed plane of the structure) makes the angle ``yaw_offset``
+    with the gripper's x axis, and carries the reference point (at ``reference_in_tcp`` in
+    the TCP frame) to the commanded position.
+
+    Parameters
+    ----------
+    structure : TrajectoryStructure
+        The learned structure.
+    phi_xy, phi_xz, phi_yz : float
+        Orientation of the application (rad), e.g. given by the operator.
+    start : (3,) array_like or None
+        Start point (x_s, y_s, z_s); None: the measured position at ``start_time``.
+    reference_in_tcp : (3,) array_like
+        The gripper reference point in the TCP frame.
+    yaw_offset : float
+        Gripper x axis = direction of φ' turned by this about the vertical (rad).
+    step : float
+        Largest commanded displacement per update (m).
+    tolerance, stall_updates
+        Passed to :class:`~kiel_drake.planning.trajectory.AttractorState`.
+    period, offset, start_time : float
+        Update timing (s).
+    node_count : int or None
+        Execute only the first ``node_count`` nodes (≥ 2; the orientation plane stays that
+        of the whole structure). None: all.
+    """
+
+    def __init__(
+        self,
+        structure: TrajectoryStructure,
+        *,
+        phi_xy: float = 0.0,
+        phi_xz: float = 0.0,
+        phi_yz: float = 0.0,
+        start: np.ndarray | None = None,
+        reference_in_tcp: np.ndarray = (0.0, 0.0, 0.0),
+        yaw_offset: float = 0.0,
+        step: float = 0.004,
+        tolerance: float = 1e-3,
+        stall_updates: int | None = 10,
+        period: float = 0.1,
+        offset: float = 0.0,
+        start_time: float = 0.0,
+        node_count: int | None = None,
+    ) -> None:
+        super().__init__()
+        if node_count is not None and not 2 <= int(node_count):
+            raise ValueError(f"node_count must be >= 2 or None, got {node_count}")
+        self._count = None if node_count is None else int(node_count)
+        if not isinstance(structure, TrajectoryStructure):
+            raise TypeError(
+                f"structure must be a TrajectoryStructure, got {type(structure).__name__}"
+            )
+        if not step > 0:
+            raise ValueError(f"step must be > 0 (metres), got {step}")
+        if not period > 0:
+            raise ValueError(f"period must be > 0, got {period}")
+        self._structure = structure
+        self._angles = (float(phi_xy), float(phi_xz), float(phi_yz))
+        self._start = None if start is None else np.asarray(start, float).reshape(3)
+        self._ref = np.asarray(reference_in_tcp, float).reshape(3)
+        self._yaw_offset = float(yaw_offset)
+        self._step = float(step)
+        self._tol = float(tolerance)
+        self._stall = stall_updates
+        self._start_time = float(start_time)
+        _, self._e1, self._e2 = structure.placed_plane(*self._angles)
+        self.DeclareVectorInputPort("position", 3)
+        self._status = self.DeclareAbstractState(AbstractValue.Make(AttractorStatus()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+        self.DeclareVectorOutputPort("commanded_position", 3, self._calc_commanded)
+        self.DeclareVectorOutputPort("target", 5, self._calc_target)
+        self.DeclareAbstractOutputPort(
+            "tcp_pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_tcp
+        )
+        self.DeclareVectorOutputPort("done", 1, self._calc_done)
+        self.DeclareStateOutputPort("status", self._status)
+
+    def gripper_yaw(self, phi: float) -> float:
+        """Gripper yaw (rad) for the node orientation φ (see the class docstring)."""
+        d = orientation_direction(phi, self._e1, self._e2)
+        return math.atan2(d[1], d[0]) + self._yaw_offset
+
+    def status(self, context) -> AttractorStatus:
+        return context.get_abstract_state(self._status).get_value()
+
+    def _update(self, context, state) -> None:
+        t = context.get_time()
+        if t < self._start_time - 1e-9:
+            return
+        old = self.status(context)
+        p = np.asarray(self.get_input_port(0).Eval(context), float).copy()
+        new = AttractorStatus(**{**old.__dict__, "history": list(old.history)})
+        if not np.all(np.isfinite(p)):  # no measurement: hold the last command
+            state.get_mutable_abstract_state(self._status).set_value(new)
+            return
+        new.measured = p
+        if not old.started:
+            start = p if self._start is None else self._start
+            nodes = self._structure.placed(start, *self._angles)[: self._count]
+            new.attractor = AttractorState(
+                nodes, self._structure.phis[: self._count], tolerance=self._tol,
+                stall_updates=self._stall,
+            )
+            new.nodes = new.attractor.nodes.copy()
+            new.started = True
+        else:
+            new.attractor = copy.deepcopy(old.attractor)
+        att = new.attractor.update(p)
+        new.target_index, new.phi, new.done = att.target_index, att.phi, att.done
+        delta = att.target_position - p
+        dist = float(np.linalg.norm(delta))
+        if att.done:
+            commanded = att.target_position
+        elif dist > self._step:
+            commanded = p + delta * (self._step / dist)
+        else:
+            commanded = att.target_position
+        new.commanded = np.asarray(commanded, float)
+        new.tcp_pose = tcp_for_reference(new.commanded, self.gripper_yaw(att.phi), self._ref)
+        new.history.append((t, p, att.target_index))
+        state.get_mutable_abstract_state(self._status).set_value(new)
+
+    def _calc_commanded(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self.status(context).commanded)
+
+    def _calc_target(self, context, output: BasicVector) -> None:
+        s = self.status(context)
+        pos = s.nodes[s.target_index] if s.started else np.full(3, np.nan)
+        output.SetFromVector(np.r_[s.target_index, pos, s.phi])
+
+    def _calc_tcp(self, context, output: AbstractValue) -> None:
+        pose = self.status(context).tcp_pose
+        output.set_value(pose if pose is not None else RigidTransform())
+
+    def _calc_done(self, context, output: BasicVector) -> None:
+        output.SetFromVector([1.0 if self.status(context).done else 0.0])
+
+
+@dataclass
+class _CommanderState:
+    t0: float = -1.0
+    q_from: np.ndarray | None = None
+    q_to: np.ndarray | None = None
+    failures: int = 0
+
+
+class ArmCommander(LeafSystem):
+    """RX90 joint commands: a prepared trajectory, then IK of a commanded TCP pose.
+
+    ::
+
+                     ┌──────────────┐
+        tcp_pose ───→│ ArmCommander │──→ rx90.position (6)
+                     └──────────────┘
+
+    Until ``handover_time`` the output is ``q_trajectory(t)`` (e.g. the approach and grasp
+    of a :class:`~kiel_drake.robot.motion.MotionPlan`). From then on, every ``period`` the
+    ``tcp_pose`` input is solved with the closed-form IK (the solution nearest the previous
+    command) and the output ramps linearly from the previous command to it within the
+    period. An unreachable pose keeps the previous command.
+    """
+
+    def __init__(
+        self, q_trajectory, handover_time: float, *, period: float = 0.1, offset: float = 0.0
+    ) -> None:
+        super().__init__()
+        self._traj = q_trajectory
+        self._handover = float(handover_time)
+        self._period = float(period)
+        self.DeclareAbstractInputPort("tcp_pose", AbstractValue.Make(RigidTransform()))
+        self._state = self.DeclareAbstractState(AbstractValue.Make(_CommanderState()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
+        self.DeclareVectorOutputPort("rx90.position", 6, self._calc)
+
+    def _plan_q(self, t: float) -> np.ndarray:
+        t = min(max(t, self._traj.start_time()), self._traj.end_time())
+        return np.asarray(self._traj.value(t)).ravel()
+
+    def _current(self, s: _CommanderState, t: float) -> np.ndarray:
+        if s.q_to is None:
+            return self._plan_q(t)
+        a = min(max((t - s.t0) / self._period, 0.0), 1.0)
+        return s.q_from + a * (s.q_to - s.q_from)
+
+    def _update(self, context, state) -> None:
+        t = context.get_time()
+        if t < self._handover - 1e-9:
+            return
+        s = context.get_abstract_state(self._state).get_value()
+        q_now = self._current(s, t)
+        pose = self.get_input_port(0).Eval(context)
+        new = _CommanderState(t, q_now, q_now, s.failures)
+        if isinstance(pose, RigidTransform) and np.linalg.norm(pose.translation()) > 0:
+            try:
+                new.q_to = inverse_kinematics(flange_from_tcp(pose), q_near=q_now)[0]
+            except UnreachablePoseError:
+                new.failures += 1
+        state.get_mutable_abstract_state(self._state).set_value(new)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        s = context.get_abstract_state(self._state).get_value()
+        output.SetFromVector(self._current(s, context.get_time()))

@@ -1,0 +1,93 @@
+"""GripperTracker / StereoReconstructor systems on rendered stereo images (§3.3-3.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.systems.analysis import Simulator
+
+from kiel_drake.behaviors import spanner as sp
+from kiel_drake.systems.stereo import GripperTracker, StereoReconstructor
+from kiel_drake.vision.stereo import StereoCalibration, calibrate_dlt
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    scenario = sp.spanner_scenario(sp.DEMO_POSE)
+    renderer = sp.StopRenderer(scenario)
+    qs, angles = sp.demo_stops(sp.DEMO_POSE, np.asarray(scenario.q0, float), steps=2)
+    pairs = [renderer.render(q, sp.HANDLE_WIDTH, float(a)) for q, a in zip(qs, angles, strict=True)]
+    truth = [sp.true_projection(scenario, sp.reference_point_world(q)) for q in qs]
+    away = renderer.render(np.asarray(scenario.q0, float), 0.06, 0.0)  # out of view
+    return scenario, pairs, truth, away
+
+
+def _fix(system, context, pair):
+    for k, name in enumerate(("left_image", "right_image")):
+        system.GetInputPort(name).FixValue(context, AbstractValue.Make(pair[k]))
+
+
+def test_tracker_system_follows_the_rendered_gripper_and_reports_lost(rendered):
+    _, pairs, truth, away = rendered
+    initial = np.rint(truth[0]) + 1.0  # a rough mark
+    tracker = GripperTracker(initial, period=0.1, grasped=True)
+    ctx = tracker.CreateDefaultContext()
+    sim = Simulator(tracker, ctx)
+    for k, pair in enumerate(pairs):
+        _fix(tracker, ctx, pair)
+        sim.AdvanceTo(0.1 * k + 0.01)
+        pts = tracker.GetOutputPort("image_points").Eval(ctx).reshape(2, 2)
+        assert tracker.GetOutputPort("found").Eval(ctx) == pytest.approx([1.0, 1.0])
+        assert tracker.GetOutputPort("lost").Eval(ctx) == pytest.approx([0.0, 0.0])
+        assert np.linalg.norm(pts - truth[k], axis=1).max() < 2.0
+    last = pts.copy()
+    _fix(tracker, ctx, away)
+    sim.AdvanceTo(0.1 * len(pairs) + 0.01)
+    assert tracker.GetOutputPort("lost").Eval(ctx) == pytest.approx([1.0, 1.0])
+    assert tracker.GetOutputPort("found").Eval(ctx) == pytest.approx([0.0, 0.0])
+    # the last good position, not a wrong point
+    assert tracker.GetOutputPort("image_points").Eval(ctx).reshape(2, 2) == pytest.approx(last)
+
+
+def test_tracker_rejects_bad_arguments():
+    with pytest.raises(ValueError):
+        GripperTracker(np.zeros(4))
+    with pytest.raises(ValueError):
+        GripperTracker(np.zeros((2, 2)), period=0.0)
+
+
+def _true_cameras(scenario, n=20, seed=0):
+    rng = np.random.default_rng(seed)
+    world = rng.uniform([0.55, -0.12, 0.06], [0.75, 0.2, 0.16], (n, 3))
+    img = np.array([sp.true_projection(scenario, w) for w in world])
+    return world, img
+
+
+def test_reconstructor_triangulates(rendered):
+    scenario = rendered[0]
+    world, img = _true_cameras(scenario)
+    cal = StereoCalibration.from_correspondences(world, img[:, 0], img[:, 1])
+    assert cal.reprojection_rms < 1e-6
+    rec = StereoReconstructor(cal)
+    ctx = rec.CreateDefaultContext()
+    target = np.array([0.66, 0.03, 0.1])
+    x = sp.true_projection(scenario, target)
+    rec.get_input_port().FixValue(ctx, x.ravel())
+    assert rec.get_output_port().Eval(ctx) == pytest.approx(target, abs=1e-6)
+    rec.get_input_port().FixValue(ctx, np.full(4, np.nan))
+    assert np.all(np.isnan(rec.get_output_port().Eval(ctx)))
+    with pytest.raises(TypeError):
+        StereoReconstructor("P1 P2")
+
+
+def test_calibration_bad_input(rendered):
+    scenario = rendered[0]
+    world, img = _true_cameras(scenario)
+    with pytest.raises(ValueError, match="6"):
+        StereoCalibration.from_correspondences(world[:5], img[:5, 0], img[:5, 1])
+    flat = world.copy()
+    flat[:, 2] = 0.1  # coplanar
+    img_flat = np.array([sp.true_projection(scenario, w) for w in flat])
+    with pytest.raises(ValueError, match="coplanar|degenerate"):
+        calibrate_dlt(flat, img_flat[:, 0])
