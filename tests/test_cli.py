@@ -1,6 +1,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 
@@ -38,3 +39,19 @@ def test_malformed_scenario_exit_2(tmp_path):
     proc = _cli("run", "pick-place", "--scenario", str(bad), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
     assert "malformed scenario" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_corrupt_calibration_file_is_reported_and_kept(tmp_path):
+    from kiel_drake.vision.plane import fit_plane_calibration
+
+    knowledge = tmp_path / "knowledge"
+    knowledge.mkdir()
+    pts = np.array([[0, 0], [500, 0], [500, 500], [0, 500], [250, 250.0]])
+    fit_plane_calibration(pts, pts / 1000).save(knowledge / "plane_calibration.json")
+    path = knowledge / "plane_calibration.json"
+    corrupt = path.read_text()[:-30]
+    path.write_text(corrupt)
+    proc = _cli("run", "arrange", "--knowledge", str(knowledge), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert "plane_calibration.json" in proc.stderr and "Traceback" not in proc.stderr
+    assert path.read_text() == corrupt  # nothing overwritten
