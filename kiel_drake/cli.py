@@ -299,7 +299,24 @@ def evaluate_arrange(args) -> int:
     return 0 if ok else 1
 
 
+def _helper_evaluate(module: str) -> Callable:
+    def run(args) -> int:
+        import importlib
+
+        mod = importlib.import_module(f"kiel_drake.behaviors.{module}")
+        out = Path(args.out) / f"evaluate_{module}"
+        rows, summary, ok = mod.cli_evaluate(out, args.trials, args.seed,
+                                             log=lambda m: print(m, flush=True))
+        print_table(rows, title=f"\nevaluate {module}: per trial")
+        print_table([summary], title="\nsummary")
+        return 0 if ok else 1
+
+    return run
+
+
 EVALUATIONS: dict[str, Callable] = {"arrange": evaluate_arrange}
+if (Path(__file__).parent / "behaviors" / "fridge.py").is_file():
+    EVALUATIONS["fridge"] = _helper_evaluate("fridge")
 
 
 # --------------------------------------------------------------------------- bench
