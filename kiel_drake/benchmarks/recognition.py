@@ -59,6 +59,7 @@ __all__ = [
     "synthetic_benchmark",
     "run",
     "print_rows",
+    "gap_threshold",
 ]
 
 PX_PER_M = 1200.0
@@ -318,6 +319,42 @@ def _tuned(scores: list[tuple[float, str | None, str | None, bool]]):
     return best
 
 
+def gap_threshold(
+    scores: Sequence[tuple[float, str | None, str | None, bool]],
+) -> tuple[float, float, float]:
+    """Acceptance threshold midway in the gap between accepted and rejected ``d_O``.
+
+    Parameters
+    ----------
+    scores : sequence of (distance, best_model, true_name, is_model)
+        One row per object (as collected by :func:`run`): ``d_O`` to the nearest model,
+        that model's name, the true name and whether the object is a model instance.
+
+    Returns
+    -------
+    threshold, largest_accept, smallest_reject : float
+        ``largest_accept`` is the largest ``d_O`` of a model instance to its own model,
+        ``smallest_reject`` the smallest ``d_O`` of everything that must be rejected
+        (distractors, and model instances nearest to a wrong model). When they are
+        separated the threshold is their midpoint; when they overlap it is the midpoint of
+        the largest gap between consecutive distances within the overlap. NaN when either
+        set is empty.
+    """
+    accept = sorted(d for d, m, t, is_model in scores if is_model and m == t and np.isfinite(d))
+    reject = sorted(d for d, m, t, is_model in scores if not (is_model and m == t)
+                    and np.isfinite(d))
+    if not accept or not reject:
+        return float("nan"), float("nan"), float("nan")
+    hi, lo = accept[-1], reject[0]
+    if hi < lo:
+        return 0.5 * (hi + lo), hi, lo
+    inside = sorted(d for d in accept + reject if lo <= d <= hi)
+    if len(inside) < 2:
+        return float(hi), hi, lo
+    k = int(np.argmax(np.diff(inside)))
+    return 0.5 * (inside[k] + inside[k + 1]), hi, lo
+
+
 def _median_ms(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -459,6 +496,10 @@ def run(
     if other:
         row("smallest d_O, distractor", "turning d_O", float(np.min(other)), "-",
             "to the nearest model")
+    thr_gap, _, _ = gap_threshold(turning_scores)
+    if np.isfinite(thr_gap):
+        row("threshold from the data", "turning d_O", thr_gap, "-",
+            "gap_threshold: midway between accepted and rejected d_O")
     # mirror image: how far is it from the triangle model?
     mirror_d = [s[0] for s in turning_scores if s[2] == "mirrored_triangle"]
     if mirror_d:

@@ -20,11 +20,12 @@ Segmentation, step by step
 --------------------------
 1. Light Gaussian blur (``blur_sigma`` px) against sensor noise.
 2. Background flattening: the table is estimated by a median filter over a square of
-   ``background_size`` px, computed on a 4× reduced image and smoothed. The median ignores
-   whatever covers less than half of its window — objects, and soft shadows — but follows
-   slow illumination changes and shading. The flattened image ``F`` (blurred image minus
-   table, or table minus blurred image for dark objects) is about 0 on the table and large
-   on objects; for bright objects the shadows are negative and drop out.
+   ``background_size`` px, computed on an image reduced up to 8× (a window of at least 8
+   reduced pixels) and smoothed. The median ignores whatever covers less than half of its
+   window — objects, and soft shadows — but follows slow illumination changes and shading.
+   The flattened image ``F`` (blurred image minus table, or table minus blurred image for
+   dark objects) is about 0 on the table and large on objects; for bright objects the
+   shadows are negative and drop out.
 3. Otsu's threshold on ``F``. If the two classes differ by less than ``min_contrast`` grey
    levels there is no object: an empty list is returned (a uniform or merely textured
    table gives no objects). Otherwise the threshold is lowered to the table class's median
@@ -39,21 +40,25 @@ Segmentation, step by step
    line of an anti-aliased edge, locally, so shadows and uneven light along the contour do
    not shift it; where the local contrast is weak, e.g. at corners, the object's level —
    half way between the medians just inside and just outside it — is used). This removes
-   the half-pixel bias of pixel contours.
+   the half-pixel bias of pixel contours. The contours of all objects are refined in one
+   vectorised pass.
 6. ``cv2.approxPolyDP`` on that boundary with tolerance ``epsilon`` px, restarted from the
-   sharpest corner, then pruned of every vertex whose neighbours' chord stays within
-   ``epsilon`` of the boundary (OpenCV forces vertices at its start and farthest points).
+   sharpest corner, then pruned, greedily, of the vertex whose neighbours' chord stays
+   closest to the boundary, while that is within ``epsilon`` (OpenCV forces vertices at
+   its start and farthest points).
    The rounding of anti-aliased corners makes Douglas–Peucker cut corners with short
    *chamfer* edges; corners between straight edges (and chamfered corners) are restored as
    the intersection of lines fitted to the boundary along the adjacent edges (see
    ``_polish``). Should the polygon not be simple (rare: thin, noisy parts), it is redone
    with 1.5 × ``epsilon``, on the raw pixel contour, and with 2.5 × ``epsilon``; failing
-   all, the first polygon is kept and the recogniser reports the object as unknown.
+   all, the first polygon is kept and the recogniser reports the object as unknown. The
+   check is the computation of the polygon's turning function (§1.4.2), which is kept as
+   :attr:`FlatObject.turning` for the recogniser.
 
 ``polarity="auto"`` picks "bright" or "dark" by the stronger deviation from the table: the
-99.9th percentile of the deviation is compared with (minus) the 0.1st. Soft shadows are
-weaker than the objects, so they do not flip the choice; pass the polarity explicitly when
-that cannot be relied on.
+99.9th percentile of the deviation (over every other pixel in both directions) is compared
+with (minus) the 0.1st. Soft shadows are weaker than the objects, so they do not flip the
+choice; pass the polarity explicitly when that cannot be relied on.
 
 Orientation convention
 ----------------------
@@ -69,17 +74,28 @@ is taken of).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import cv2
 import numpy as np
 
-from kiel_drake.vision.turning import clean_polygon
+from kiel_drake.vision.turning import TurningFunction, turning_function
 
 __all__ = ["FlatObject", "extract_objects", "check_grey_image"]
 
 _POLARITIES = ("bright", "dark", "auto")
+_FLIP_V = np.array([1.0, -1.0])
+_REMAP_ROWS = 30000  # cv2.remap needs maps of fewer than 32767 rows
+_STEPS = np.arange(-3.0, 3.0001, 0.25)  # samples along the gradient (px) in _refine
+_STEPS32 = _STEPS.astype(np.float32)
+_SIN_10 = float(np.sin(np.radians(10.0)))
+_BOX3, _BOX5, _BOX7 = (np.ones((k, k), np.uint8) for k in (3, 5, 7))
+# the intervals between the samples, nearest to the contour pixel first (stable: on a tie
+# the one further out comes first)
+_NEAREST_FIRST = np.argsort(np.abs(0.5 * (_STEPS[:-1] + _STEPS[1:])), kind="stable")
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +136,15 @@ class FlatObject:
     def plane_polygon(self) -> np.ndarray:
         """Polygon as ``(u, −v)``: counter-clockwise in a right-handed y-up frame."""
         return self.polygon * np.array([1.0, -1.0])
+
+    @cached_property
+    def turning(self) -> TurningFunction:
+        """Turning function of :attr:`plane_polygon` (§1.4.2, eq. 5), computed once.
+
+        Raises ValueError when the polygon is not simple (see
+        :func:`kiel_drake.vision.turning.clean_polygon`).
+        """
+        return turning_function(self.plane_polygon)
 
 
 def check_grey_image(image: Any, name: str = "image") -> np.ndarray:
@@ -171,7 +196,7 @@ def _background(blur: np.ndarray, size: int) -> np.ndarray | np.float32:
     if size <= 0:
         return np.float32(np.median(blur))
     h, w = blur.shape
-    f = int(max(1, min(4, size // 8, h // 8, w // 8)))
+    f = int(max(1, min(8, size // 8, h // 8, w // 8)))
     small = cv2.resize(blur, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
     k = max(3, int(round(size / f)) | 1)
     k = max(3, min(k, (min(small.shape) // 2) * 2 - 1))
@@ -184,11 +209,26 @@ def _background(blur: np.ndarray, size: int) -> np.ndarray | np.float32:
 def _auto_bright(blur: np.ndarray, bg: np.ndarray | np.float32) -> bool:
     """True when the strongest deviations from the table are brighter than it.
 
-    The 99.9th and 0.1st percentiles of the deviation from the table are compared.
+    The 99.9th and 0.1st percentiles (linear interpolation, as ``np.percentile``) of the
+    deviation from the table, over every other pixel in both directions, are compared.
     """
-    dev = (blur - bg)[::2, ::2]
-    hi, lo = np.percentile(dev, [99.9, 0.1])
-    return float(hi) >= -float(lo)
+    dev = (blur[::2, ::2] - (bg[::2, ::2] if isinstance(bg, np.ndarray) else bg)).ravel()
+    return _percentile(dev, 99.9) >= -_percentile(dev, 0.1)
+
+
+def _percentile(x: np.ndarray, q: float) -> float:
+    """``np.percentile(x, q)`` of a non-empty 1-D array by single selections (numpy's
+    selection of several order statistics at once is much slower)."""
+    n = x.shape[0]
+    pos = (n - 1) * q / 100.0
+    k = int(np.floor(pos))
+    t = pos - k
+    part = np.partition(x, k)
+    a = float(part[k])
+    if t == 0.0 or k + 1 >= n:
+        return a
+    b = float(part[k + 1:].min())
+    return a + (b - a) * t
 
 
 def _check_number(value: Any, name: str, minimum: float, strict: bool = False) -> float:
@@ -201,15 +241,35 @@ def _check_number(value: Any, name: str, minimum: float, strict: bool = False) -
     return value
 
 
+def _nxt(x: np.ndarray) -> np.ndarray:
+    """``x[i + 1]`` cyclically (cheaper than ``np.roll``)."""
+    return np.concatenate((x[1:], x[:1]))
+
+
+def _prv(x: np.ndarray) -> np.ndarray:
+    """``x[i - 1]`` cyclically."""
+    return np.concatenate((x[-1:], x[:-1]))
+
+
+def _median(x: np.ndarray) -> float:
+    """Median of a non-empty 1-D array (as ``np.median``, with less overhead)."""
+    n = x.shape[0]
+    k = n // 2
+    part = np.partition(x, k)
+    if n % 2:
+        return float(part[k])
+    return 0.5 * (float(part[:k].max()) + float(part[k]))
+
+
 def _signed_area(p: np.ndarray) -> float:
     x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x, _nxt(y)) - np.dot(_nxt(x), y))
 
 
 def _centroid(p: np.ndarray) -> tuple[float, np.ndarray]:
     """Signed area and centre of area of a closed polygon (Green's theorem)."""
     x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    xn, yn = _nxt(x), _nxt(y)
     c = x * yn - xn * y
     a = 0.5 * float(c.sum())
     if a == 0.0:
@@ -223,10 +283,14 @@ def _refine(
     flat: np.ndarray,
     gx: np.ndarray,
     gy: np.ndarray,
-    level: float,
-    contrast: float,
+    level: float | np.ndarray,
+    contrast: float | np.ndarray,
 ) -> np.ndarray:
-    """Move contour pixels along the gradient to the sub-pixel ``level`` crossing of ``flat``."""
+    """Move contour pixels along the gradient to the sub-pixel ``level`` crossing of ``flat``.
+
+    ``level`` and ``contrast`` are the object's (scalars, or one per point when several
+    contours are refined at once).
+    """
     u = points[:, 0]
     v = points[:, 1]
     g = np.column_stack((gx[v, u], gy[v, u])).astype(np.float64)
@@ -234,67 +298,197 @@ def _refine(
     ok = norm > 1e-6
     n = np.zeros_like(g)
     n[ok] = g[ok] / norm[ok, None]
-    steps = np.arange(-3.0, 3.0001, 0.25)
-    mx = (u[:, None] + steps[None, :] * n[:, :1]).astype(np.float32)
-    my = (v[:, None] + steps[None, :] * n[:, 1:]).astype(np.float32)
-    prof = cv2.remap(flat, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    prof = prof.astype(np.float64)
+    steps = _STEPS
+    n32 = n.astype(np.float32)  # sample positions in float32, as cv2.remap takes them
+    mx = _STEPS32 * n32[:, :1]
+    mx += u.astype(np.float32)[:, None]
+    my = _STEPS32 * n32[:, 1:]
+    my += v.astype(np.float32)[:, None]
+    # cv2.remap takes maps of fewer than 32767 rows: sample in chunks
+    chunks = [
+        cv2.remap(flat, mx[r:r + _REMAP_ROWS], my[r:r + _REMAP_ROWS], cv2.INTER_LINEAR,
+                  borderMode=cv2.BORDER_REPLICATE)
+        for r in range(0, mx.shape[0], _REMAP_ROWS)
+    ]
+    prof = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
     # local level: half way between the plateaus 2.5-3 px inside and outside (handles
     # shadows and uneven lighting along the contour); the object's level where the local
     # contrast is weak (corners, neighbours)
-    inside = prof[:, -3:].mean(axis=1)
-    outside = prof[:, :3].mean(axis=1)
+    inside = prof[:, -3:].astype(np.float64).mean(axis=1)
+    outside = prof[:, :3].astype(np.float64).mean(axis=1)
     local = 0.5 * (inside + outside)
     weak = (inside - outside) < 0.5 * contrast
-    prof = prof - np.where(weak, level, local)[:, None]
-    cross = (prof[:, :-1] <= 0.0) & (prof[:, 1:] > 0.0)
-    mid = np.abs(0.5 * (steps[:-1] + steps[1:]))
-    dist = np.where(cross, mid[None, :], np.inf)
-    i = np.argmin(dist, axis=1)
-    found = np.isfinite(dist[np.arange(len(i)), i]) & ok
-    rows = np.arange(len(i))
-    p0 = prof[rows, i]
-    p1 = prof[rows, i + 1]
+    lev = np.where(weak, level, local)
+    # the upward crossing of the level nearest to the contour pixel (ties: the outer one)
+    above = prof > lev[:, None]
+    cross = above[:, 1:] & ~above[:, :-1]
+    first = cross[:, _NEAREST_FIRST].argmax(axis=1)
+    i = _NEAREST_FIRST[first]
+    rows = np.arange(prof.shape[0])
+    found = cross[rows, i] & ok
+    p0 = prof[rows, i] - lev
+    p1 = prof[rows, i + 1] - lev
     frac = np.where(p1 != p0, -p0 / np.where(p1 != p0, p1 - p0, 1.0), 0.5)
     k = steps[i] + frac * (steps[1] - steps[0])
     k = np.where(found, k, 0.0)
     return points.astype(np.float64) + k[:, None] * n
 
 
-def _simple_polygon(boundary: np.ndarray, raw: np.ndarray, epsilon: float):
-    """A simple polygon of the boundary; retried coarser and on the raw pixels if needed."""
-    first = None
-    for pts, eps in ((boundary, epsilon), (boundary, 1.5 * epsilon), (raw, epsilon),
-                     (boundary, 2.5 * epsilon)):
-        pts = pts.astype(np.float64)
+def _oriented(poly: np.ndarray) -> np.ndarray:
+    """The polygon with interior on the left in the y-up frame ``(u, −v)`` (negative
+    shoelace area in ``(u, v)``), vertex 0 kept first."""
+    if _signed_area(poly) > 0:
+        return np.concatenate((poly[:1], poly[:0:-1]))
+    return poly
+
+
+_ATTEMPTS = ((False, 1.0), (False, 1.5), (True, 1.0), (False, 2.5))  # (raw pixels?, ε ×)
+
+
+def _simple_polygon(
+    boundary: np.ndarray,
+    raw: np.ndarray,
+    epsilon: float,
+    start: int = 0,
+    first: np.ndarray | None = None,
+) -> tuple[np.ndarray | None, TurningFunction | None]:
+    """A simple polygon of the boundary; retried coarser and on the raw pixels if needed.
+
+    Returns the polygon, oriented by :func:`_oriented`, and its turning function (which
+    validates it), or the first polygon found and None when none is simple, or
+    ``(None, None)``. ``start`` and ``first`` continue after attempts already made.
+    """
+    for use_raw, factor in _ATTEMPTS[start:]:
+        pts = np.asarray(raw if use_raw else boundary, dtype=np.float64)
+        eps = factor * epsilon
         poly, idx = _approx(pts, eps)
         if poly.shape[0] < 3:
             continue
-        polished = _polish(poly, idx, pts, eps)
-        try:
-            clean_polygon(polished, name="contour polygon")
-            return polished
-        except ValueError:
-            pass
+        polished = _oriented(_polish(poly, idx, pts, eps))
+        poly = _oriented(poly)
+        for cand in (polished, poly):
+            try:
+                return cand, turning_function(cand * _FLIP_V)
+            except ValueError:
+                pass
         if first is None:
             first = poly
-        try:
-            clean_polygon(poly, name="contour polygon")
-        except ValueError:
+    return first, None
+
+
+def _simple_polygons(
+    boundaries: list[np.ndarray], raws: list[np.ndarray], epsilon: float
+) -> list[tuple[np.ndarray | None, TurningFunction | None]]:
+    """:func:`_simple_polygon` of several boundaries, the line fits of the first attempt
+    (:func:`_polish`) done for all of them at once."""
+    first = [_approx(b, epsilon) for b in boundaries]
+    prep = [
+        _polish_prepare(poly, idx, b, epsilon) if poly.shape[0] >= 3 else None
+        for (poly, idx), b in zip(first, boundaries, strict=True)
+    ]
+    todo = [k for k, p in enumerate(prep) if p is not None and p[3].size]
+    fits: dict[int, tuple[np.ndarray, ...]] = {}
+    if todo:
+        n_fit = [prep[k][3].size for k in todo]
+        sizes = [boundaries[k].shape[0] for k in todo]
+        offsets = np.cumsum([0, *sizes[:-1]])
+        lines = _segment_lines(
+            np.concatenate([boundaries[k] for k in todo]),
+            np.concatenate([prep[k][0] for k in todo]),
+            np.concatenate([first[k][1][prep[k][3]] for k in todo]).astype(np.int64),
+            np.concatenate(
+                [first[k][1][(prep[k][3] + 1) % first[k][0].shape[0]] for k in todo]
+            ).astype(np.int64),
+            np.concatenate([prep[k][1][prep[k][3]] for k in todo]),
+            np.repeat(sizes, n_fit),
+            np.repeat(offsets, n_fit),
+            np.repeat(offsets + np.arange(len(todo)), n_fit),  # each cum is one longer
+        )
+        ends = np.cumsum(n_fit)
+        for j, k in enumerate(todo):
+            sl = slice(int(ends[j] - n_fit[j]), int(ends[j]))
+            fits[k] = tuple(x[sl] for x in lines)
+    out: list[tuple[np.ndarray | None, TurningFunction | None]] = []
+    for k, ((poly, _), b) in enumerate(zip(first, boundaries, strict=True)):
+        if poly.shape[0] < 3:
+            out.append(_simple_polygon(b, raws[k], epsilon, start=1))
             continue
-        return poly
-    return first
+        polished = poly
+        if prep[k] is not None:
+            _, chord, chamfer, fit = prep[k]
+            polished = _polish_finish(poly, chord, chamfer, fit, fits.get(k), epsilon)
+        polished, poly = _oriented(polished), _oriented(poly)
+        for cand in (polished, poly):
+            try:
+                out.append((cand, turning_function(cand * _FLIP_V)))
+                break
+            except ValueError:
+                pass
+        else:
+            out.append(_simple_polygon(b, raws[k], epsilon, start=1, first=poly))
+    return out
 
 
-def _line_fit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Total-least-squares line: a point on it and its unit direction."""
-    c = points.mean(axis=0)
-    d = points - c
-    sxx, syy, sxy = float(np.dot(d[:, 0], d[:, 0])), float(np.dot(d[:, 1], d[:, 1])), float(
-        np.dot(d[:, 0], d[:, 1])
+def _segment_lines(
+    boundary: np.ndarray,
+    cum: np.ndarray,
+    i0: np.ndarray,
+    i1: np.ndarray,
+    chord: np.ndarray,
+    m: np.ndarray | int | None = None,
+    base: np.ndarray | int = 0,
+    cum_base: np.ndarray | int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Total-least-squares lines through boundary stretches, all at once.
+
+    Stretch ``k`` runs along a closed boundary from index ``i0[k]`` to ``i1[k]`` (wrapping
+    past the end); 2 px (at most a fifth of its arc length) are trimmed at both ends.
+    Several boundaries may be concatenated in ``boundary`` (and their arc lengths, each
+    starting at 0 and one longer than its boundary, in ``cum``): stretch ``k`` then lies on
+    the one of ``m[k]`` points starting at ``base[k]`` (arc lengths at ``cum_base[k]``);
+    by default there is one boundary. Returns, per stretch, the number of points used, a
+    point on the line (their mean), the line's unit direction and the RMS residual of the
+    points from the line.
+    """
+    k = i0.shape[0]
+    if m is None:
+        m = boundary.shape[0]
+    m = np.broadcast_to(m, (k,))
+    base = np.broadcast_to(base, (k,))
+    cum_base = np.broadcast_to(cum_base, (k,))
+    total = cum[cum_base + m]
+    i1 = np.where(i1 >= i0, i1, i1 + m)  # index into the doubled boundary
+    count = i1 - i0 + 1
+    ends = count.cumsum()
+    seg = np.arange(k).repeat(count)
+    pos = np.arange(seg.shape[0]) - (ends - count).repeat(count) + i0[seg]
+    m_seg = m[seg]
+    wrap = pos >= m_seg
+    pos[wrap] -= m_seg[wrap]
+    c0 = cum_base[seg]
+    arc = (cum[c0 + pos] - cum[c0 + i0[seg]]) % total[seg]
+    # the last point of a stretch wraps to arc 0 only when it is the first point again
+    last = ends - 1
+    length = arc[last]
+    length = np.where(length > 0, length, chord)
+    trim = np.minimum(2.0, 0.2 * length)
+    inner = (arc >= trim[seg]) & (arc <= (length - trim)[seg])
+    seg, pos = seg[inner], pos[inner]
+    n_in = np.bincount(seg, minlength=k).astype(np.float64)
+    safe = np.maximum(n_in, 1.0)
+    pts = boundary[base[seg] + pos]
+    c = np.column_stack(
+        (np.bincount(seg, pts[:, 0], k) / safe, np.bincount(seg, pts[:, 1], k) / safe)
     )
+    d = pts - c[seg]
+    sxx = np.bincount(seg, d[:, 0] * d[:, 0], k)
+    syy = np.bincount(seg, d[:, 1] * d[:, 1], k)
+    sxy = np.bincount(seg, d[:, 0] * d[:, 1], k)
     a = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    return c, np.array([np.cos(a), np.sin(a)])
+    u = np.column_stack((np.cos(a), np.sin(a)))
+    resid = d[:, 1] * u[seg, 0] - d[:, 0] * u[seg, 1]
+    rms = np.sqrt(np.bincount(seg, resid * resid, k) / safe)
+    return n_in.astype(np.int64), c, u, rms
 
 
 def _polish(
@@ -313,55 +507,77 @@ def _polish(
     that lies within 3 px plus the chamfer length of the DP corner. Everything else is
     kept.
     """
+    prep = _polish_prepare(poly, idx, boundary, epsilon)
+    if prep is None:
+        return poly
+    cum, chord, chamfer, fit = prep
+    fits = None
+    if fit.size:
+        fits = _segment_lines(boundary, cum, idx[fit].astype(np.int64),
+                              idx[(fit + 1) % poly.shape[0]].astype(np.int64), chord[fit])
+    return _polish_finish(poly, chord, chamfer, fit, fits, epsilon)
+
+
+def _polish_prepare(
+    poly: np.ndarray, idx: np.ndarray, boundary: np.ndarray, epsilon: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Arc lengths along the boundary, edge lengths, chamfer edges and the edges to fit a
+    line to (:func:`_polish`); None when there is nothing to sharpen."""
     n = poly.shape[0]
     m = boundary.shape[0]
     if n < 3 or m < 8 or idx.shape[0] != n:
-        return poly
-    step = np.linalg.norm(np.roll(boundary, -1, axis=0) - boundary, axis=1)
-    cum = np.concatenate(([0.0], np.cumsum(step)))
-    total = cum[-1]
-    chord = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1)
-    neighbour = np.minimum(np.roll(chord, 1), np.roll(chord, -1))
+        return None
+    chord = np.hypot(*(_nxt(poly) - poly).T)
+    neighbour = np.minimum(_prv(chord), _nxt(chord))
     chamfer = (chord < 10.0) & (chord < 0.4 * neighbour)
-    if np.all(chamfer) or not np.any(~chamfer):
-        return poly
-    long_min = max(4.0, 3.0 * epsilon)
+    if chamfer.all():
+        return None
+    step = np.hypot(*(_nxt(boundary) - boundary).T)
+    cum = np.concatenate(((0.0,), step.cumsum()))
+    fit = (~chamfer & (chord >= max(4.0, 3.0 * epsilon))).nonzero()[0]
+    return cum, chord, chamfer, fit
+
+
+def _polish_finish(
+    poly: np.ndarray,
+    chord: np.ndarray,
+    chamfer: np.ndarray,
+    fit: np.ndarray,
+    fits: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None,
+    epsilon: float,
+) -> np.ndarray:
+    """The corners of :func:`_polish`, given the line fits of the edges ``fit``."""
+    n = poly.shape[0]
     straight_rms = 0.25 * epsilon
-    lines: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    lines: dict[int, tuple[float, float, float, float]] = {}
     straight: dict[int, bool] = {}
-    for k in np.flatnonzero(~chamfer & (chord >= long_min)):
-        i0, i1 = int(idx[k]), int(idx[(k + 1) % n])
-        sel = np.arange(i0, i1 + 1) if i1 >= i0 else np.concatenate(
-            (np.arange(i0, m), np.arange(0, i1 + 1))
-        )
-        arc = (cum[sel] - cum[i0]) % total
-        length = arc[-1] if arc[-1] > 0 else chord[k]
-        trim = min(2.0, 0.2 * length)
-        inner = sel[(arc >= trim) & (arc <= length - trim)]
-        if inner.size < 3:
-            continue
-        c, u = _line_fit(boundary[inner])
-        resid = (boundary[inner] - c) @ np.array([-u[1], u[0]])
-        lines[int(k)] = (c, u)
-        straight[int(k)] = float(np.sqrt(np.mean(resid**2))) <= straight_rms
-    edges = [int(k) for k in np.flatnonzero(~chamfer)]
-    out: list[np.ndarray] = []
-    sin_min = np.sin(np.radians(10.0))
+    if fits is not None:
+        n_in, c, u, rms = fits
+        for j, k in enumerate(fit.tolist()):
+            if n_in[j] < 3:
+                continue
+            lines[k] = (float(c[j, 0]), float(c[j, 1]), float(u[j, 0]), float(u[j, 1]))
+            straight[k] = bool(rms[j] <= straight_rms)
+    edges = (~chamfer).nonzero()[0].tolist()
+    pl = poly.tolist()
+    ch = chord.tolist()
+    out: list[list[float]] = []
+    sin_min = _SIN_10
     for a, k in enumerate(edges):
         k_next = edges[(a + 1) % len(edges)]
         stop = k_next + (n if k_next <= k else 0)
         region = [j % n for j in range(k + 1, stop + 1)]  # vertices between the two edges
-        keep = [poly[j] for j in region]
+        keep = [pl[j] for j in region]
         has_chamfer = len(region) > 1
         if k in lines and k_next in lines and (has_chamfer or (straight[k] and straight[k_next])):
-            c1, u1 = lines[k]
-            c2, u2 = lines[k_next]
-            sin = float(u1[0] * u2[1] - u1[1] * u2[0])
+            c1x, c1y, u1x, u1y = lines[k]
+            c2x, c2y, u2x, u2y = lines[k_next]
+            sin = u1x * u2y - u1y * u2x
             if abs(sin) >= sin_min:
-                rhs = c2 - c1
-                x = c1 + (float(rhs[0] * u2[1] - rhs[1] * u2[0]) / sin) * u1
-                short = float(sum(chord[j] for j in region[:-1]))
-                near = min(float(np.linalg.norm(x - poly[j])) for j in region)
+                lam = ((c2x - c1x) * u2y - (c2y - c1y) * u2x) / sin
+                x = [c1x + lam * u1x, c1y + lam * u1y]
+                short = sum(ch[j] for j in region[:-1])
+                near = min(math.hypot(x[0] - pl[j][0], x[1] - pl[j][1]) for j in region)
                 if near <= 3.0 + short:
                     keep = [x]
         out.extend(keep)
@@ -369,56 +585,109 @@ def _polish(
     return res if res.shape[0] >= 3 else poly
 
 
+def _indices_of(points32: np.ndarray, curve32: np.ndarray, curve: np.ndarray) -> np.ndarray:
+    """Indices in ``curve`` of the points that ``approxPolyDP`` picked from ``curve32``.
+
+    ``curve32`` is ``curve`` as a contiguous ``(M, 2)`` float32 array and ``points32`` are
+    exact copies of some of its rows: they are found by their bit patterns (the first such
+    row); a point without an exact copy gets the nearest point of ``curve``.
+    """
+    keys = curve32.view(np.uint64).ravel()
+    wanted = np.ascontiguousarray(points32).view(np.uint64).ravel()
+    order = keys.argsort(kind="stable")
+    sorted_keys = keys[order]
+    pos = np.minimum(sorted_keys.searchsorted(wanted), keys.shape[0] - 1)
+    idx = order[pos]
+    miss = sorted_keys[pos] != wanted
+    if miss.any():
+        p = points32[miss].astype(np.float64)
+        idx[miss] = np.argmin(((p[:, None, :] - curve[None, :, :]) ** 2).sum(axis=2), axis=1)
+    return idx
+
+
+def _deviations(curve: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """For every vertex ``idx[j]`` of a polygon on a closed curve: the largest distance
+    of the curve points between its two neighbours from their chord (as ``deviation`` in
+    :func:`_approx`, for all vertices at once)."""
+    m = curve.shape[0]
+    a, b = _prv(idx), _nxt(idx)
+    b_ext = np.where(b > a, b, b + m)
+    count = b_ext - a + 1
+    seg = np.arange(idx.shape[0]).repeat(count)
+    starts = count.cumsum() - count
+    pos = (np.arange(seg.shape[0]) - starts[seg] + a[seg]) % m
+    p0 = curve[a]
+    d = curve[b] - p0
+    length = np.hypot(d[:, 0], d[:, 1])
+    q = curve[pos] - p0[seg]
+    cross = np.abs(q[:, 0] * d[seg, 1] - q[:, 1] * d[seg, 0])
+    dev = np.maximum.reduceat(cross, starts)
+    zero = length == 0.0
+    if zero.any():
+        dev[zero] = np.maximum.reduceat(np.hypot(q[:, 0], q[:, 1]), starts)[zero]
+        length = np.where(zero, 1.0, length)
+    return dev / length
+
+
 def _approx(boundary: np.ndarray, epsilon: float) -> tuple[np.ndarray, np.ndarray]:
     """approxPolyDP, restarted at the sharpest corner, then pruned.
 
     OpenCV's closed-curve Douglas–Peucker forces a vertex at the start point and at the
     point farthest from it, which may lie in the middle of an edge; restarting at the
-    sharpest corner and then removing every vertex whose neighbours' chord stays within
-    ``epsilon`` of the boundary between them removes such spurious vertices. Returns the
-    vertices and their indices in ``boundary``.
+    sharpest corner and then removing, one at a time, the vertex whose neighbours' chord
+    stays closest to the boundary between them, as long as that is within ``epsilon``,
+    removes such spurious vertices. Returns the vertices and their indices in
+    ``boundary``.
     """
-    pts32 = boundary.astype(np.float32).reshape(-1, 1, 2)
-    poly = cv2.approxPolyDP(pts32, epsilon, True).reshape(-1, 2).astype(np.float64)
+    pts32 = np.ascontiguousarray(boundary, dtype=np.float32)
+    poly32 = cv2.approxPolyDP(pts32.reshape(-1, 1, 2), epsilon, True).reshape(-1, 2)
+    poly = poly32.astype(np.float64)
     if poly.shape[0] < 3:
         return poly, np.zeros(0, dtype=np.int64)
-    e_out = np.roll(poly, -1, axis=0) - poly
-    e_in = np.roll(e_out, 1, axis=0)
+    e_out = _nxt(poly) - poly
+    e_in = _prv(e_out)
     turn = np.abs(
         np.arctan2(
             e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0],
-            np.einsum("ij,ij->i", e_in, e_out),
+            e_in[:, 0] * e_out[:, 0] + e_in[:, 1] * e_out[:, 1],
         )
     )
-    corner = poly[int(np.argmax(turn))]
-    start = int(np.argmin(np.sum((boundary - corner) ** 2, axis=1)))
-    rolled = np.roll(boundary, -start, axis=0)
-    poly = cv2.approxPolyDP(rolled.astype(np.float32).reshape(-1, 1, 2), epsilon, True)
-    poly = poly.reshape(-1, 2).astype(np.float64)
+    k = int(turn.argmax())
+    start = int(_indices_of(poly32[k:k + 1], pts32, boundary)[0])
+    rolled = np.concatenate((boundary[start:], boundary[:start]))
+    rolled32 = np.concatenate((pts32[start:], pts32[:start]))
+    poly32 = cv2.approxPolyDP(rolled32.reshape(-1, 1, 2), epsilon, True).reshape(-1, 2)
+    poly = poly32.astype(np.float64)
     m = rolled.shape[0]
-    idx = np.argmin(((poly[:, None, :] - rolled[None, :, :]) ** 2).sum(axis=2), axis=1)
-    idx = np.sort(idx)
-    idx = list(idx[np.concatenate(([True], np.diff(idx) > 0))])
+    idx = _indices_of(poly32, rolled32, rolled)
+    idx.sort()
+    idx = idx[np.concatenate(((True,), idx[1:] > idx[:-1]))].tolist()
     if len(idx) < 3:
         return poly, np.zeros(0, dtype=np.int64)
 
     def deviation(j: int) -> float:
         a, b = idx[j - 1], idx[(j + 1) % len(idx)]
-        sel = np.arange(a, b + 1) if b > a else np.concatenate((np.arange(a, m), np.arange(b + 1)))
+        q = rolled[a:b + 1] if b > a else np.concatenate((rolled[a:], rolled[:b + 1]))
         p0, p1 = rolled[a], rolled[b]
-        d = p1 - p0
-        L = float(np.hypot(d[0], d[1]))
-        q = rolled[sel] - p0
+        d0, d1 = float(p1[0] - p0[0]), float(p1[1] - p0[1])
+        L = float(np.hypot(d0, d1))
+        q = q - p0
         if L == 0.0:
-            return float(np.max(np.hypot(q[:, 0], q[:, 1])))
-        return float(np.max(np.abs(q[:, 0] * d[1] - q[:, 1] * d[0]) / L))
+            return float(np.hypot(q[:, 0], q[:, 1]).max())
+        return float(np.abs(q[:, 0] * d1 - q[:, 1] * d0).max()) / L
 
+    # greedy removal; removing vertex j changes only the deviations of its two neighbours
+    devs = _deviations(rolled, np.asarray(idx)).tolist()
     while len(idx) > 3:
-        devs = [deviation(j) for j in range(len(idx))]
-        j = int(np.argmin(devs))
+        j = min(range(len(devs)), key=devs.__getitem__)
         if devs[j] > epsilon:
             break
         del idx[j]
+        del devs[j]
+        jp = (j - 1) % len(idx)
+        jn = j % len(idx)
+        devs[jp] = deviation(jp)
+        devs[jn] = deviation(jn)
     ix = np.asarray(idx)
     return rolled[ix], (ix + start) % m
 
@@ -484,63 +753,92 @@ def extract_objects(
     if int(img.max()) - int(img.min()) < min_contrast:
         return []
 
+    # (full-size temporaries are reused: fresh ones cost page faults, more than the
+    # arithmetic on them)
     gray = img.astype(np.float32)
     blur = cv2.GaussianBlur(gray, (0, 0), blur_sigma) if blur_sigma > 0 else gray
     bg = _background(blur, size)
     bright = polarity == "bright" if polarity != "auto" else _auto_bright(blur, bg)
-    flat = np.ascontiguousarray((blur - bg) if bright else (bg - blur), dtype=np.float32)
-
-    f8 = np.clip(flat, 0.0, 255.0).astype(np.uint8)
+    flat = np.subtract(blur, bg, out=gray) if bright else np.subtract(bg, blur, out=gray)
+    # the positive part (the opposite polarity is no evidence of objects), its sum, and
+    # it clipped to 0..255 for Otsu's threshold
+    pos = np.maximum(flat, 0.0, out=None if blur is gray else blur)
+    pos_sum = cv2.sumElems(pos)[0]
+    f8 = np.minimum(pos, 255.0, out=pos).astype(np.uint8)
     thr, _ = cv2.threshold(f8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     above = flat > thr
-    n_above = int(above.sum())
+    above8 = above.view(np.uint8)
+    n_above = cv2.countNonZero(above8)
     if n_above == 0 or n_above == above.size:
         return []
-    pos = np.maximum(flat, 0.0)  # the opposite polarity is no evidence of objects
-    contrast = float(pos[above].mean()) - float(pos[~above].mean())
+    mean_above = cv2.mean(flat, above8)[0]  # there flat > thr >= 0: the positive part
+    mean_below = (pos_sum - mean_above * n_above) / (above.size - n_above)
+    contrast = mean_above - mean_below
     if contrast < min_contrast:
         return []
     # Otsu splits table from the *average* object; a dim object would be cut. Lower the
     # threshold to just above the table's own spread (median + 6 MAD of the table class).
     table = flat[::3, ::3][~above[::3, ::3]]
-    med = float(np.median(table))
-    mad = 1.4826 * float(np.median(np.abs(table - med)))
+    med = _median(table)
+    mad = 1.4826 * _median(np.abs(table - med))
     thr = min(float(thr), med + max(6.0 * mad, 0.5 * min_contrast))
-    mask = (flat > thr).astype(np.uint8)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    mask = np.greater(flat, thr, out=above).view(np.uint8)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _BOX3)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if refine:
-        gx = cv2.Sobel(flat, cv2.CV_32F, 1, 0, ksize=3)
+        gx = cv2.Sobel(flat, cv2.CV_32F, 1, 0, dst=pos, ksize=3)
         gy = cv2.Sobel(flat, cv2.CV_32F, 0, 1, ksize=3)
 
-    objects: list[FlatObject] = []
+    kept = []
     for c in contours:
         raw = c.reshape(-1, 2)
         if raw.shape[0] < 3:
             continue
         if cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) < min_area:
             continue
-        u_raw, v_raw = raw[:, 0], raw[:, 1]
-        whole = not bool(
-            np.any((u_raw <= 0) | (u_raw >= w - 1) | (v_raw <= 0) | (v_raw >= h - 1))
-        )
-        boundary = raw.astype(np.float64)
         if refine:
             level, obj_contrast = _object_level(flat, c, float(thr), contrast)
-            boundary = _refine(raw, flat, gx, gy, level, obj_contrast)
-        polygon = _simple_polygon(boundary, raw, epsilon)
+        else:
+            level = obj_contrast = 0.0
+        kept.append((c, raw, level, obj_contrast))
+    if refine and kept:
+        # all contours in one pass (each with its own level and contrast)
+        raws = [k[1] for k in kept]
+        sizes = [r.shape[0] for r in raws]
+        refined = _refine(
+            np.concatenate(raws),
+            flat,
+            gx,
+            gy,
+            np.repeat([k[2] for k in kept], sizes),
+            np.repeat([k[3] for k in kept], sizes),
+        )
+        boundaries = np.split(refined, np.cumsum(sizes)[:-1])
+    else:
+        boundaries = [k[1].astype(np.float64) for k in kept]
+
+    measured = []
+    for (_, raw, _, _), boundary in zip(kept, boundaries, strict=True):
+        signed, cen = _centroid(boundary)
+        if abs(signed) >= min_area:
+            measured.append((raw, boundary, signed, cen))
+    polygons = _simple_polygons([m[1] for m in measured], [m[0] for m in measured], epsilon)
+
+    objects: list[FlatObject] = []
+    for (raw, boundary, signed, cen), (polygon, tf) in zip(measured, polygons, strict=True):
+        area = abs(signed)
         if polygon is None:
             continue
-        # interior on the left in the y-up frame (u, -v): negative shoelace area in (u, v)
-        if _signed_area(polygon) > 0:
-            polygon = polygon[::-1].copy()
+        # interior on the left in the y-up frame (u, -v): negative shoelace area in (u, v);
+        # the boundary and contour are ordered the same way
+        if signed > 0:
             boundary = boundary[::-1].copy()
             raw = raw[::-1].copy()
-        signed, cen = _centroid(boundary)
-        area = abs(signed)
-        if area < min_area:
-            continue
-        length = float(np.sum(np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1)))
+        u_raw, v_raw = raw[:, 0], raw[:, 1]
+        whole = not bool(
+            ((u_raw <= 0) | (u_raw >= w - 1) | (v_raw <= 0) | (v_raw >= h - 1)).any()
+        )
+        length = float(np.hypot(*(_nxt(polygon) - polygon).T).sum())
         objects.append(
             FlatObject(
                 polygon=polygon,
@@ -553,6 +851,8 @@ def extract_objects(
                 boundary=boundary,
             )
         )
+        if tf is not None:  # the polygon was validated by computing it
+            objects[-1].__dict__["turning"] = tf
     objects.sort(key=lambda o: -o.area)
     return objects
 
@@ -569,14 +869,12 @@ def _object_level(
     x1, y1 = min(w, x + bw + m), min(h, y + bh + m)
     roi = flat[y0:y1, x0:x1]
     mask = np.zeros(roi.shape, np.uint8)
-    cv2.drawContours(mask, [c - np.array([x0, y0], dtype=c.dtype)], -1, 1, thickness=-1)
-    inner = cv2.erode(mask, np.ones((5, 5), np.uint8))
-    outer = cv2.dilate(mask, np.ones((7, 7), np.uint8)) - cv2.dilate(
-        mask, np.ones((3, 3), np.uint8)
-    )
+    cv2.drawContours(mask, [c], -1, 1, thickness=-1, offset=(-x0, -y0))
+    inner = cv2.erode(mask, _BOX5)
+    outer = cv2.dilate(mask, _BOX7) - cv2.dilate(mask, _BOX3)
     vin = roi[inner > 0]
     vout = roi[outer > 0]
     if vin.size == 0 or vout.size == 0:
         return default, default_contrast
-    hi, lo = float(np.median(vin)), float(np.median(vout))
+    hi, lo = _median(vin), _median(vout)
     return 0.5 * (hi + lo), hi - lo

@@ -34,18 +34,25 @@ Conventions
 * Positions are image points ``(u, v)`` in px; ``translation`` is the object's centre of
   area minus the model's; ``scale`` is ``sqrt(F_O / F_O^model)``. Together
   :meth:`Recognition.model_to_image` maps model image points onto the object.
-* Defaults ``omega = 0.1``, ``threshold = 0.25``: a scale change of ±20 % (area ratio
-  1.44) adds only 0.075 to ``d_O``, so shape decides; ``scale_invariant=True`` drops the
-  area term altogether. Measured on the synthetic benchmark (1.2 px/mm), the same object
-  seen in two images is at d2 ≤ 0.19; the closest distractor (a disc against the hexagonal
-  nut) at d2 ≥ 0.38 (0.30 between the exact outlines), a scalene triangle and its mirror
-  image at d2 ≈ 0.42.
+* Defaults ``omega = 0.1``, ``threshold = 0.33`` (chosen from data, see
+  :data:`DEFAULT_THRESHOLD`): a scale change of ±20 % (area ratio 1.44) adds only 0.075 to
+  ``d_O``, so shape decides; ``scale_invariant=True`` drops the area term altogether.
+* Speed (not in the report, results unchanged): each model's turning function and
+  :attr:`~kiel_drake.vision.turning.TurningFunction.spread` are computed once (the model is
+  frozen), and so is each image object's (:attr:`FlatObject.turning`); after the
+  circularity pre-selection the models are compared in the order of a lower bound of
+  ``d_O`` (the area term and
+  :func:`~kiel_drake.vision.turning.turning_lower_bound`), and a model whose bound exceeds
+  the best ``d_O`` found so far is skipped: it cannot be the best, so the result is that
+  of comparing with every pre-selected model. The rotations of all accepted objects are
+  refined together (one k-d tree, the same result as one by one).
 * Objects that touch the image border (``whole`` False) are reported unmatched unless
   ``skip_partial=False``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -72,10 +79,34 @@ __all__ = [
 ]
 
 DEFAULT_OMEGA = 0.1
-DEFAULT_THRESHOLD = 0.25
+DEFAULT_THRESHOLD = 0.33
+"""Acceptance threshold on ``d_O`` (eq. 6), chosen from data, not by hand.
+
+On the rendered benchmark of seed 0 (40 scenes rendered by Drake's 512 × 512 overhead camera,
+200 model instances, 160 distractors; :mod:`kiel_drake.benchmarks.recognition_rendered`),
+with ``omega = 0.1`` and the extraction defaults, the largest ``d_O`` of a model instance to
+its own model was 0.274 (a screw spanner; the arcs of the spanner head and of the half
+circle are approximated by different chords in every image, so curved models stay at
+``d_O`` ≈ 0.13–0.18 on average, straight-edged ones lower), and the smallest ``d_O`` of a
+distractor to its nearest model 0.384 (the disc against the screw nut). The threshold is
+midway in that gap, 0.329, rounded to 0.33
+(:func:`kiel_drake.benchmarks.recognition.gap_threshold`; the benchmark prints it as
+"threshold from the data"). Confirmed on the held-out seed 1: largest own-model ``d_O``
+0.254, smallest distractor ``d_O`` 0.372, so all 200 instances are accepted and all 160
+distractors rejected (with the former 0.25 one instance at 0.254 was missed). On the
+synthetic benchmark the two are 0.196 and 0.382.
+
+The margins are about 0.05 on either side. The disc is kept from the nut mostly by its size:
+their shapes alone are only d2 ≈ 0.30 apart (exact outlines, and measured), and it is the
+area term that lifts the disc to ``d_O`` ≥ 0.37; a disc of the nut's size would be accepted
+as a nut. The mirror image of the triangle is at ``d_O`` ≈ 0.42.
+"""
 DEFAULT_CIRCULARITY_TOLERANCE = 0.2
 LIBRARY_KIND = "model_library"
 LIBRARY_VERSION = 1
+_FLIP_V = np.array([1.0, -1.0])
+# defaults of refine_rotation, also used by recognise
+_REFINE_ITERATIONS, _REFINE_MAX_POINTS, _REFINE_TOLERANCE = 10, 400, 1e-5
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,6 +227,11 @@ def area_term(area_1: float, area_2: float, omega: float) -> float:
     a1 = _positive(area_1, "area_1")
     a2 = _positive(area_2, "area_2")
     omega = _nonnegative(omega, "omega")
+    return _area_term(a1, a2, omega)
+
+
+def _area_term(a1: float, a2: float, omega: float) -> float:
+    """:func:`area_term` for arguments known to be valid."""
     return omega * (abs(a1 / a2 - 1.0) + abs(a2 / a1 - 1.0))
 
 
@@ -413,8 +449,9 @@ def refine_rotation(
     scale: float,
     rotation: float,
     *,
-    iterations: int = 10,
-    max_points: int = 400,
+    iterations: int = _REFINE_ITERATIONS,
+    max_points: int = _REFINE_MAX_POINTS,
+    tolerance: float = _REFINE_TOLERANCE,
 ) -> float:
     """Refine the rotation between two boundaries about their centres of area.
 
@@ -439,60 +476,115 @@ def refine_rotation(
         Maximum number of iterations.
     max_points : int
         Model points used (evenly subsampled).
+    tolerance : float
+        Stop when a step changes the rotation by less than this (rad; 1e-5 rad is
+        0.0006°, far below the rotation errors measured on the benchmarks).
 
     Returns
     -------
     float
         Rotation in (−π, π].
     """
-    from scipy.spatial import cKDTree
-
     a_pts = np.asarray(model_points, dtype=float)
     b_pts = np.asarray(object_points, dtype=float)
     for arr, nm in ((a_pts, "model_points"), (b_pts, "object_points")):
         if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
             raise ValueError(f"{nm}: expected an (N, 2) array with N >= 3, got {arr.shape}")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{nm}: expected finite coordinates, got NaN or infinity")
     scale = _positive(scale, "scale")
+    tol = _positive(tolerance, "tolerance")
     phi = float(rotation)
     if not np.isfinite(phi):
         raise ValueError(f"rotation: expected a finite angle, got {rotation}")
-    if a_pts.shape[0] > max_points:
-        a_pts = a_pts[np.linspace(0, a_pts.shape[0] - 1, max_points).astype(int)]
-    # plane frame (y up): rotations are counter-clockwise there
-    a0 = scale * a_pts * np.array([1.0, -1.0])
-    b = b_pts * np.array([1.0, -1.0])
-    seg_a = b
-    seg_d = np.roll(b, -1, axis=0) - b
-    seg_len2 = np.maximum(np.einsum("ij,ij->i", seg_d, seg_d), 1e-12)
-    seg_n = np.column_stack((-seg_d[:, 1], seg_d[:, 0])) / np.sqrt(seg_len2)[:, None]
-    tree = cKDTree(b)
-    k = b.shape[0]
-    for _ in range(max(1, int(iterations))):
-        c, s = np.cos(phi), np.sin(phi)
-        a = a0 @ np.array([[c, -s], [s, c]]).T
-        _, j = tree.query(a)
-        best_q = b[j]
-        best_n = np.zeros_like(a)
-        best_d = np.full(len(j), np.inf)
-        for jj in ((j - 1) % k, j):  # the two boundary segments at the nearest point
-            t = np.einsum("ij,ij->i", a - seg_a[jj], seg_d[jj]) / seg_len2[jj]
-            q = seg_a[jj] + np.clip(t, 0.0, 1.0)[:, None] * seg_d[jj]
-            d = np.einsum("ij,ij->i", a - q, a - q)
-            better = d < best_d
-            best_q = np.where(better[:, None], q, best_q)
-            best_n = np.where(better[:, None], seg_n[jj], best_n)
-            best_d = np.where(better, d, best_d)
-        # Gauss-Newton step of the point-to-line residuals n·(R(φ) a − q)
-        r = np.einsum("ij,ij->i", best_n, a - best_q)
-        jac = best_n[:, 1] * a[:, 0] - best_n[:, 0] * a[:, 1]  # n · (J a), J = rot(90°)
-        den = float(np.dot(jac, jac))
-        if den <= 0.0:
+    return _refine_rotations([(a_pts, b_pts, scale, phi)], int(iterations), int(max_points),
+                             tol)[0]
+
+
+
+
+def _refine_rotations(
+    jobs: Sequence[tuple[np.ndarray, np.ndarray, float, float]],
+    iterations: int,
+    max_points: int,
+    tol: float,
+) -> list[float]:
+    """:func:`refine_rotation` of several (model points, object points, scale, rotation)
+    pairs (validated) at once.
+
+    The pairs are iterated together, each as on its own (each stops by itself): their
+    object boundaries share one k-d tree, pair i shifted by ``i · sep`` along x with ``sep``
+    more than four times the largest point radius, so that every point's nearest boundary
+    point is one of its own pair's, and the Gauss–Newton sums are taken per pair.
+    """
+    from scipy.spatial import cKDTree
+
+    a_list, b_list = [], []
+    for a_pts, b_pts, scale, _ in jobs:
+        if a_pts.shape[0] > max_points:
+            a_pts = a_pts[np.linspace(0, a_pts.shape[0] - 1, max_points).astype(int)]
+        # plane frame (y up): rotations are counter-clockwise there
+        a_list.append(a_pts * np.array([scale, -scale]))
+        b_list.append(b_pts * _FLIP_V)
+    n_jobs = len(jobs)
+    na = np.array([a.shape[0] for a in a_list])
+    nb = np.array([b.shape[0] for b in b_list])
+    a0 = np.concatenate(a_list)
+    b = np.concatenate(b_list)
+    owner_a = np.arange(n_jobs).repeat(na)
+    owner_b = np.arange(n_jobs).repeat(nb)
+    first_b = nb.cumsum() - nb
+    last_b = first_b + nb - 1
+    nxt = np.arange(1, b.shape[0] + 1)
+    nxt[last_b] = first_b  # segment j runs from b[j] to b[nxt[j]], closed per pair
+    prv = np.arange(-1, b.shape[0] - 1)
+    prv[first_b] = last_b
+    seg_d = b[nxt] - b
+    sx, sy = seg_d[:, 0], seg_d[:, 1]
+    seg_len2 = np.maximum(sx * sx + sy * sy, 1e-12)
+    inv_len = 1.0 / np.sqrt(seg_len2)
+    # rows: per boundary segment its start, direction, unit normal and 1 / length²
+    table = np.stack((b[:, 0], b[:, 1], sx, sy, -sy * inv_len, sx * inv_len, 1.0 / seg_len2))
+    sep = 4.0 * max(float(np.abs(a0).max()), float(np.abs(b).max())) * np.sqrt(2.0) + 1.0
+    shift_b = b.copy()
+    shift_b[:, 0] += owner_b * sep
+    tree = cKDTree(shift_b)
+    phi = np.array([float(job[3]) for job in jobs])
+    active = np.ones(n_jobs, dtype=bool)
+    for _ in range(max(1, iterations)):
+        if active.all():
+            pts, own = a0, owner_a
+        else:
+            keep = active[owner_a]
+            pts, own = a0[keep], owner_a[keep]
+        c, s = np.cos(phi)[own], np.sin(phi)[own]
+        ax = pts[:, 0] * c - pts[:, 1] * s  # rotated counter-clockwise by phi
+        ay = pts[:, 0] * s + pts[:, 1] * c
+        _, j = tree.query(np.column_stack((ax + own * sep, ay)))
+        # closest point on the two boundary segments at the nearest boundary point
+        bx, by, ux, uy, nx, ny, il2 = table[:, np.stack((prv[j], j))]  # each (2, N)
+        rx, ry = ax - bx, ay - by
+        t = ((rx * ux + ry * uy) * il2).clip(0.0, 1.0)
+        dx, dy = rx - t * ux, ry - t * uy  # a − q
+        pick = (dx * dx + dy * dy).argmin(axis=0)  # the first on ties
+        rows = np.arange(pick.shape[0])
+        nx, ny = nx[pick, rows], ny[pick, rows]
+        # Gauss-Newton step of the point-to-line residuals n·(R(φ) a − q), per pair
+        r = nx * dx[pick, rows] + ny * dy[pick, rows]
+        jac = ny * ax - nx * ay  # n · (J a), J = rot(90°)
+        den = np.bincount(own, jac * jac, n_jobs)
+        num = np.bincount(own, jac * r, n_jobs)
+        for k in active.nonzero()[0].tolist():
+            if den[k] <= 0.0:
+                active[k] = False
+                continue
+            dphi = min(max(-float(num[k]) / float(den[k]), -0.05), 0.05)
+            phi[k] += dphi
+            if abs(dphi) < tol:
+                active[k] = False
+        if not active.any():
             break
-        dphi = float(np.clip(-np.dot(jac, r) / den, -0.05, 0.05))
-        phi += dphi
-        if abs(dphi) < 1e-7:
-            break
-    return _wrap(phi)
+    return [_wrap(float(p)) for p in phi]
 
 
 def _wrap(phi: float) -> float:
@@ -577,6 +669,7 @@ def recognise(
     for k, m in enumerate(models):
         if not isinstance(m, ObjectModel):
             raise TypeError(f"library[{k}]: expected an ObjectModel, got {type(m).__name__}")
+        _positive(m.area, f"model '{m.name}' area")
     omega = _nonnegative(omega, "omega")
     threshold = _positive(threshold, "threshold")
     if isinstance(circularity_tolerance, (int, float)) and circularity_tolerance == float("inf"):
@@ -585,34 +678,46 @@ def recognise(
         tol = _positive(circularity_tolerance, "circularity_tolerance")
 
     out: list[Recognition] = []
+    jobs: list[tuple[int, tuple[np.ndarray, np.ndarray, float, float]]] = []
     for obj in objects:
-        if not models or (skip_partial and not obj.whole) or obj.area <= 0:
+        if not models or (skip_partial and not obj.whole) or not 0 < obj.area < np.inf:
             out.append(_unmatched(obj))
             continue
         try:
-            tf = turning_function(obj.plane_polygon)
+            tf = obj.turning
         except ValueError:
             out.append(_unmatched(obj))
             continue
-        best = None
-        for m in models:
+        # circularity pre-selection (§1.4.3), then the models in the order of a lower bound
+        # of d_O (the area term and turning_lower_bound): a model whose bound exceeds the
+        # best d_O found so far cannot be the best, so its exact d2 is not computed. The
+        # result is the same as comparing with every pre-selected model (ties: the first
+        # model in library order wins).
+        cands = []
+        for k, m in enumerate(models):
             if abs(obj.normalised_area - m.normalised_area) > tol * m.normalised_area:
                 continue
+            size = 0.0 if scale_invariant else _area_term(m.area, obj.area, omega)
+            cands.append((float(np.hypot(abs(m.turning.spread - tf.spread), size)), k, size))
+        cands.sort()
+        best = None
+        for bound, k, size in cands:
+            if best is not None and bound > best[0] * (1.0 + 1e-9) + 1e-12:
+                break
+            m = models[k]
             match = turning_distance(m.turning, tf)
-            size = 0.0 if scale_invariant else area_term(m.area, obj.area, omega)
             d_o = float(np.hypot(match.distance, size))
-            if best is None or d_o < best[0]:
-                best = (d_o, match, m)
+            if best is None or d_o < best[0] or (d_o == best[0] and k < best[3]):
+                best = (d_o, match, m, k)
         if best is None:
             out.append(_unmatched(obj))
             continue
-        d_o, match, m = best
+        d_o, match, m, _ = best
         cen = np.asarray(obj.centroid, dtype=float)
         scale = float(np.sqrt(obj.area / m.area))
-        rotation = float(match.rotation)
         if refine_pose and d_o <= threshold:
-            rotation = refine_rotation(m.boundary - m.centroid, obj.boundary - cen, scale,
-                                       rotation)
+            jobs.append((len(out), (m.boundary - m.centroid, obj.boundary - cen, scale,
+                                    float(match.rotation))))
         out.append(
             Recognition(
                 object=obj,
@@ -620,7 +725,7 @@ def recognise(
                 distance=d_o,
                 shape_distance=float(match.distance),
                 candidate=m.name,
-                rotation=rotation,
+                rotation=float(match.rotation),
                 turning_rotation=float(match.rotation),
                 centroid=cen,
                 translation=cen - m.centroid,
@@ -628,4 +733,12 @@ def recognise(
                 model_centroid=np.asarray(m.centroid, dtype=float),
             )
         )
+    if jobs:  # refine the accepted objects' rotations, all at once (as one by one)
+        rotations = _refine_rotations(
+            [(np.asarray(a, dtype=float), np.asarray(o, dtype=float), sc, phi)
+             for _, (a, o, sc, phi) in jobs],
+            _REFINE_ITERATIONS, _REFINE_MAX_POINTS, _REFINE_TOLERANCE,
+        )
+        for (k, _), rotation in zip(jobs, rotations, strict=True):
+            out[k] = dataclasses.replace(out[k], rotation=rotation)
     return out

@@ -46,11 +46,18 @@ a cumulative sum. The best few events are then re-evaluated exactly, as the vari
 ``Θ_A(s + t) − Θ_B(s)`` over the merged strips (numerically stable; strips narrower than
 1e-12 of the perimeter, i.e. breakpoints that coincide up to rounding, are given zero
 width), and the best is returned. The result is exact up to floating-point rounding.
+
+For matching one polygon against many, the quantities of a :class:`TurningFunction` that
+do not depend on the other polygon (jumps, integral, :attr:`TurningFunction.spread`) are
+computed once and cached, and :func:`turning_lower_bound` gives a bound
+``d2 ≥ |σ_A − σ_B|`` that costs nothing per pair (used by the recogniser to skip models that
+cannot be the best; not in the report or in Arkin et al.).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -61,6 +68,7 @@ __all__ = [
     "clean_polygon",
     "turning_function",
     "turning_distance",
+    "turning_lower_bound",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -68,6 +76,8 @@ _DUPLICATE_TOL = 1e-12  # relative to the polygon's extent
 _COLLINEAR_TOL = 1e-10  # |sin| of the angle between successive edges
 _SNAP_TOL = 1e-12  # strip width (fraction of the perimeter) treated as zero
 _MAX_CANDIDATES = 16
+_ONE = np.ones(1)
+_ZERO = np.zeros(1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,16 +111,48 @@ class TurningFunction:
         """Number of edges (= vertices)."""
         return int(self.breakpoints.shape[0])
 
-    @property
+    @cached_property
     def jumps(self) -> np.ndarray:
-        """Jumps ``Δ_i = Θ(σ_i) − Θ(σ_i⁻)`` (exterior angles at the vertices), summing to 2π."""
+        """Jumps ``Δ_i = Θ(σ_i) − Θ(σ_i⁻)`` (exterior angles at the vertices), summing to 2π.
+
+        Computed once and cached (read-only), like the other derived quantities used by
+        :func:`turning_distance`.
+        """
         prev = np.concatenate(([self.angles[-1] - TWO_PI], self.angles[:-1]))
-        return self.angles - prev
+        out = self.angles - prev
+        out.setflags(write=False)
+        return out
 
     def integral(self) -> float:
         """``∫_0^1 Θ(s) ds`` (used for α of eq. 4)."""
+        return self._integral
+
+    @cached_property
+    def _integral(self) -> float:
         widths = np.diff(np.concatenate((self.breakpoints, [1.0])))
         return float(np.dot(widths, self.angles))
+
+    @cached_property
+    def spread(self) -> float:
+        """Standard deviation over s ∈ [0, 1) of the periodic part ``Θ(s) − 2πs``.
+
+        It does not depend on the starting point, and bounds the metric from below:
+        ``d2(A, B) ≥ |spread_A − spread_B|`` (see :func:`turning_lower_bound`).
+        """
+        s0 = self.breakpoints
+        s1 = np.concatenate((s0[1:], _ONE))
+        w = s1 - s0
+        p0 = self.angles - TWO_PI * s0  # Θ(s) − 2πs is linear on each strip
+        p1 = self.angles - TWO_PI * s1
+        mean = float(np.dot(w, p0 + p1)) / 2.0
+        q0, q1 = p0 - mean, p1 - mean
+        var = float(np.dot(w, q0 * q0 + q0 * q1 + q1 * q1)) / 3.0
+        return float(np.sqrt(max(var, 0.0)))
+
+    @cached_property
+    def _left_angles(self) -> np.ndarray:
+        """``Θ(σ_i⁻)``: the value just left of each breakpoint."""
+        return np.concatenate(([self.angles[-1] - TWO_PI], self.angles[:-1]))
 
     def __call__(self, s: Any) -> np.ndarray:
         """Evaluate the turning function, extended to all of R by ``Θ(s + 1) = Θ(s) + 2π``.
@@ -167,7 +209,7 @@ def _as_points(polygon: Any, name: str) -> np.ndarray:
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise ValueError(f"{name}: expected an (N, 2) array of vertices, got shape {pts.shape}")
     pts = pts.astype(float)
-    if not np.all(np.isfinite(pts)):
+    if not np.isfinite(pts).all():
         raise ValueError(f"{name}: vertices contain NaN or infinite values")
     return pts
 
@@ -181,18 +223,32 @@ def _segments_intersect(p: np.ndarray, tol: float) -> tuple[int, int] | None:
     b = _nxt(p)
     lo = np.minimum(a, b)
     hi = np.maximum(a, b)
-    eps = 1e-12 * (1.0 + float(np.max(np.abs(p))))
-    overlap = (
-        (lo[:, None, 0] <= hi[None, :, 0] + eps)
-        & (lo[None, :, 0] <= hi[:, None, 0] + eps)
-        & (lo[:, None, 1] <= hi[None, :, 1] + eps)
-        & (lo[None, :, 1] <= hi[:, None, 1] + eps)
+    eps = 1e-12 * (1.0 + float(np.abs(p).max()))
+    # broad phase, sweep in x: edges sorted by their left end; edge at sorted position q
+    # overlaps the later ones up to the first whose left end is right of its right end
+    order = lo[:, 0].argsort(kind="stable")
+    lo_x = lo[order, 0]
+    end = lo_x.searchsorted(hi[order, 0] + eps, side="right")
+    start = np.arange(1, n + 1)
+    cnt = np.maximum(end - start, 0)
+    total = int(cnt.sum())
+    if total == 0:
+        return None
+    first = np.arange(n).repeat(cnt)
+    second = np.arange(total) - (cnt.cumsum() - cnt).repeat(cnt) + start[first]
+    i, j = order[first], order[second]
+    i, j = np.minimum(i, j), np.maximum(i, j)
+    keep = (
+        (j - i >= 2)
+        & ~((i == 0) & (j == n - 1))
+        & (lo[i, 1] <= hi[j, 1] + eps)
+        & (lo[j, 1] <= hi[i, 1] + eps)
     )
-    overlap = np.triu(overlap, 2)
-    overlap[0, n - 1] = False
-    i, j = np.nonzero(overlap)
+    i, j = i[keep], j[keep]
     if i.size == 0:
         return None
+    rank = (i * n + j).argsort()  # report the first pair in (i, j) order
+    i, j = i[rank], j[rank]
     ai, bi, aj, bj = a[i], b[i], a[j], b[j]
 
     def orient(o, q, r):
@@ -202,18 +258,20 @@ def _segments_intersect(p: np.ndarray, tol: float) -> tuple[int, int] | None:
     s2 = _sign(orient(aj, bj, bi), tol)
     s3 = _sign(orient(ai, bi, aj), tol)
     s4 = _sign(orient(ai, bi, bj), tol)
-    proper = (s1 * s2 < 0) & (s3 * s4 < 0)
+    hit = (s1 * s2 < 0) & (s3 * s4 < 0)  # proper crossings
+    zero = (s1 == 0) | (s2 == 0) | (s3 == 0) | (s4 == 0)
+    if zero.any():  # a vertex collinear with the other edge: does it touch it?
 
-    def on_seg(o, q, r):  # r collinear with o-q: inside the bounding box?
-        return np.all((r >= np.minimum(o, q) - eps) & (r <= np.maximum(o, q) + eps), axis=1)
+        def on_seg(o, q, r):  # r collinear with o-q: inside the bounding box?
+            return ((r >= np.minimum(o, q) - eps) & (r <= np.maximum(o, q) + eps)).all(axis=1)
 
-    touch = (
-        ((s1 == 0) & on_seg(aj, bj, ai))
-        | ((s2 == 0) & on_seg(aj, bj, bi))
-        | ((s3 == 0) & on_seg(ai, bi, aj))
-        | ((s4 == 0) & on_seg(ai, bi, bj))
-    )
-    hit = np.flatnonzero(proper | touch)
+        hit = hit | (
+            ((s1 == 0) & on_seg(aj, bj, ai))
+            | ((s2 == 0) & on_seg(aj, bj, bi))
+            | ((s3 == 0) & on_seg(ai, bi, aj))
+            | ((s4 == 0) & on_seg(ai, bi, bj))
+        )
+    hit = hit.nonzero()[0]
     if hit.size == 0:
         return None
     return int(i[hit[0]]), int(j[hit[0]])
@@ -230,7 +288,7 @@ def _prv(x: np.ndarray) -> np.ndarray:
 
 
 def _sign(x: np.ndarray, tol: float) -> np.ndarray:
-    return np.where(np.abs(x) <= tol, 0.0, np.sign(x))
+    return np.sign(x) * (np.abs(x) > tol)
 
 
 def clean_polygon(polygon: Any, *, name: str = "polygon") -> np.ndarray:
@@ -260,10 +318,19 @@ def clean_polygon(polygon: Any, *, name: str = "polygon") -> np.ndarray:
         Wrong shape, NaN/inf, fewer than 3 distinct non-collinear vertices, an edge that
         doubles back (180° turn), or a self-intersecting or self-touching boundary.
     """
+    return _clean(polygon, name)[0]
+
+
+def _clean(
+    polygon: Any, name: str
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, float] | None]:
+    """:func:`clean_polygon`, and the edge vectors, their lengths, the exterior angles at
+    the vertices and twice the area of the result (None when the order had to be
+    reversed)."""
     pts = _as_points(polygon, name)
     if pts.shape[0] < 3:
         raise ValueError(f"{name}: expected at least 3 vertices, got {pts.shape[0]}")
-    extent = float(np.max(np.ptp(pts, axis=0)))
+    extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
     if extent == 0.0:
         raise ValueError(f"{name}: all {pts.shape[0]} vertices coincide")
     dup_tol = _DUPLICATE_TOL * extent
@@ -273,7 +340,7 @@ def clean_polygon(polygon: Any, *, name: str = "polygon") -> np.ndarray:
         e_out = _nxt(pts) - pts
         step = np.hypot(e_out[:, 0], e_out[:, 1])
         dup = step <= dup_tol
-        if np.any(dup):
+        if dup.any():
             # drop the second of each repeated pair (vertex i+1 when edge i has zero length)
             pts = pts[~_prv(dup)]
             continue
@@ -281,23 +348,28 @@ def clean_polygon(polygon: Any, *, name: str = "polygon") -> np.ndarray:
         cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
         dot = e_in[:, 0] * e_out[:, 0] + e_in[:, 1] * e_out[:, 1]
         flat = np.abs(cross) <= _COLLINEAR_TOL * step * _prv(step)
-        if np.all(flat):
+        if flat.all():
             break
         spike = flat & (dot < 0)
-        if np.any(spike):
-            k = int(np.flatnonzero(spike)[0])
+        if spike.any():
+            k = int(spike.nonzero()[0][0])
             raise ValueError(
                 f"{name}: the boundary doubles back on itself at vertex {k} (a 180° turn); "
                 "expected a simple polygon"
             )
-        if not np.any(flat):
+        if not flat.any():
             break
         pts = pts[~flat]
-    if pts.shape[0] < 3 or np.all(flat):
+    if pts.shape[0] < 3 or flat.all():
         raise ValueError(
             f"{name}: fewer than 3 distinct, non-collinear vertices (a degenerate polygon)"
         )
-    hit = _segments_intersect(pts, tol=1e-12 * extent * extent)
+    turns = np.arctan2(cross, dot)  # exterior angles
+    # turning one way only and by 2π in all: convex, hence simple (no pair test needed)
+    convex = ((cross > 0).all() or (cross < 0).all()) and abs(
+        abs(float(turns.sum())) - TWO_PI
+    ) < 1e-6
+    hit = None if convex else _segments_intersect(pts, tol=1e-12 * extent * extent)
     if hit is not None:
         raise ValueError(
             f"{name}: edges {hit[0]} and {hit[1]} intersect or touch; expected a simple "
@@ -306,8 +378,8 @@ def clean_polygon(polygon: Any, *, name: str = "polygon") -> np.ndarray:
     x, y = pts[:, 0], pts[:, 1]
     area2 = float(np.dot(x, _nxt(y)) - np.dot(_nxt(x), y))
     if area2 < 0:
-        pts = np.roll(pts[::-1], 1, axis=0)
-    return np.ascontiguousarray(pts)
+        return np.ascontiguousarray(np.concatenate((pts[:1], pts[:0:-1]))), None
+    return np.ascontiguousarray(pts), (e_out, step, turns, area2)
 
 
 def turning_function(polygon: Any) -> TurningFunction:
@@ -329,23 +401,27 @@ def turning_function(polygon: Any) -> TurningFunction:
     TypeError, ValueError
         As :func:`clean_polygon`.
     """
-    pts = clean_polygon(polygon)
-    edges = _nxt(pts) - pts
-    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    pts, parts = _clean(polygon, "polygon")
+    if parts is None:
+        edges = _nxt(pts) - pts
+        lengths = np.hypot(edges[:, 0], edges[:, 1])
+        prev = _prv(edges)
+        turns = np.arctan2(
+            prev[:, 0] * edges[:, 1] - prev[:, 1] * edges[:, 0],
+            prev[:, 0] * edges[:, 0] + prev[:, 1] * edges[:, 1],
+        )
+        x, y = pts[:, 0], pts[:, 1]
+        area = 0.5 * float(np.dot(x, _nxt(y)) - np.dot(_nxt(x), y))
+    else:
+        edges, lengths, turns, area2 = parts
+        area = 0.5 * area2
     perimeter = float(lengths.sum())
-    sigma = np.concatenate(([0.0], np.cumsum(lengths[:-1]) / perimeter))
-    prev = _prv(edges)
-    turns = np.arctan2(
-        prev[:, 0] * edges[:, 1] - prev[:, 1] * edges[:, 0],
-        np.einsum("ij,ij->i", prev, edges),
-    )
+    sigma = np.concatenate((_ZERO, lengths[:-1].cumsum() / perimeter))
     theta0 = float(np.arctan2(edges[0, 1], edges[0, 0]))
-    angles = theta0 + np.concatenate(([0.0], np.cumsum(turns[1:])))
+    angles = theta0 + np.concatenate((_ZERO, turns[1:].cumsum()))
     total = float(turns.sum())
     if abs(total - TWO_PI) > 1e-6:  # pragma: no cover - excluded by clean_polygon
         raise ValueError(f"polygon: total turning {total:.6f} rad, expected 2π; not simple")
-    x, y = pts[:, 0], pts[:, 1]
-    area = 0.5 * float(np.dot(x, _nxt(y)) - np.dot(_nxt(x), y))
     sigma.setflags(write=False)
     angles.setflags(write=False)
     pts.setflags(write=False)
@@ -373,27 +449,30 @@ def _strip_values(
 
     Returns arrays of shape ``(K, m + n + 1)``.
     """
-    ts = np.asarray(ts, dtype=float).reshape(-1)
+    ts = np.asarray(ts, dtype=float).reshape(-1, 1)
     k = ts.shape[0]
-    pa = a.breakpoints[None, :] - ts[:, None]
-    pa = np.where(pa < 0.0, pa + 1.0, pa)
-    pa = np.where(pa >= 1.0, pa - 1.0, pa)
-    pb = np.broadcast_to(b.breakpoints[None, :], (k, b.n))
-    ends = np.broadcast_to(np.array([[1.0]]), (k, 1))
-    br = np.sort(np.concatenate((pa, pb, ends), axis=1), axis=1)
-    br = np.concatenate((np.zeros((k, 1)), br), axis=1)
-    widths = np.diff(br, axis=1)
+    m, n = a.n, b.n
+    pa = a.breakpoints - ts  # breakpoints of Θ_A(· + t), wrapped into [0, 1)
+    pa += pa < 0.0
+    pa -= pa >= 1.0
+    br = np.empty((k, m + n + 2))
+    br[:, 0] = 0.0
+    br[:, 1:m + 1] = pa
+    br[:, m + 1:m + n + 1] = b.breakpoints
+    br[:, -1] = 1.0
+    br[:, 1:].sort(axis=1)
+    widths = br[:, 1:] - br[:, :-1]
     mids = 0.5 * (br[:, :-1] + br[:, 1:])
-    ua = mids + ts[:, None]
+    ua = mids + ts
     wrap = ua >= 1.0
-    ua = np.where(wrap, ua - 1.0, ua)
-    ia = np.searchsorted(a.breakpoints, ua.ravel(), side="right") - 1
-    ib = np.searchsorted(b.breakpoints, mids.ravel(), side="right") - 1
-    fa = a.angles[ia].reshape(mids.shape) + TWO_PI * wrap
-    fb = b.angles[ib].reshape(mids.shape)
+    ua -= wrap
+    ia = a.breakpoints.searchsorted(ua.ravel(), side="right") - 1
+    ib = b.breakpoints.searchsorted(mids.ravel(), side="right") - 1
+    f = a.angles[ia].reshape(mids.shape) + TWO_PI * wrap
+    f -= b.angles[ib].reshape(mids.shape)
     if snap:
-        widths = np.where(widths < _SNAP_TOL, 0.0, widths)
-    return widths, fa - fb
+        widths[widths < _SNAP_TOL] = 0.0
+    return widths, f
 
 
 def _exact_at(
@@ -407,6 +486,21 @@ def _exact_at(
     return np.maximum(var, 0.0), -mean
 
 
+def _h_at_zero(a: TurningFunction, b: TurningFunction) -> float:
+    """``h(0) = ∫_0^1 (Θ_A(s) − Θ_B(s))² ds``, exactly, over the merged strips."""
+    sa, sb = a.breakpoints, b.breakpoints
+    br = np.concatenate((sa, sb, _ONE))
+    br.sort()
+    widths = br.copy()
+    widths[1:] -= br[:-1]
+    mids = br - 0.5 * widths
+    f = (
+        a.angles[sa.searchsorted(mids, side="right") - 1]
+        - b.angles[sb.searchsorted(mids, side="right") - 1]
+    )
+    return float(np.dot(widths, f * f))
+
+
 def _event_values(a: TurningFunction, b: TurningFunction) -> tuple[np.ndarray, np.ndarray]:
     """``g(t) = h(t) − (α − 2πt)²`` (eq. 3–4) at all m·n critical events, in O(mn log mn).
 
@@ -414,23 +508,25 @@ def _event_values(a: TurningFunction, b: TurningFunction) -> tuple[np.ndarray, n
     """
     sa, ta, da = a.breakpoints, a.angles, a.jumps
     sb, tb, db = b.breakpoints, b.angles, b.jumps
-    d = sa[:, None] - sb[None, :]
-    t = np.where(d > 0.0, d, d + 1.0).ravel()
+    d = (sa[:, None] - sb[None, :]).ravel()
+    t = np.where(d > 0.0, d, d + 1.0)
     delta = (2.0 * da[:, None] * db[None, :]).ravel()
-    order = np.argsort(t)
+    order = t.argsort()
     ts = t[order]
     ds = delta[order]
     # slope of h just after t = 0: each breakpoint of Θ_A(·+t) moves left and converts a
     # strip of width dt from its left value to its right value.
-    j = np.searchsorted(sb, sa, side="left") - 1
+    j = sb.searchsorted(sa, side="left") - 1
     b_left = np.where(j >= 0, tb[j], tb[-1] - TWO_PI)
-    a_left = np.concatenate(([ta[-1] - TWO_PI], ta[:-1]))
-    s0 = float(np.sum(da * (ta + a_left - 2.0 * b_left)))
-    widths, f = _strip_values(a, b, np.zeros(1), snap=False)
-    h0 = float(np.sum(widths * f * f))
-    slope = s0 + np.concatenate(([0.0], np.cumsum(ds)[:-1]))
-    dt = np.diff(np.concatenate(([0.0], ts)))
-    h = h0 + np.cumsum(slope * dt)
+    s0 = float(np.dot(da, ta + a._left_angles - 2.0 * b_left))
+    h0 = _h_at_zero(a, b)
+    slope = ds.cumsum()
+    slope[1:] = slope[:-1]
+    slope[0] = 0.0
+    slope += s0
+    dt = ts.copy()
+    dt[1:] -= ts[:-1]
+    h = h0 + (slope * dt).cumsum()
     alpha = b.integral() - a.integral()
     g = h - (alpha - TWO_PI * ts) ** 2
     return ts, g
@@ -474,19 +570,44 @@ def turning_distance(poly_a: Any, poly_b: Any) -> TurningMatch:
     a = _as_turning(poly_a, "poly_a")
     b = _as_turning(poly_b, "poly_b")
     ts, g = _event_values(a, b)
-    g_all = np.concatenate(([g[-1]], g))  # t = 0 is the same event as t = 1
-    t_all = np.concatenate(([0.0], ts))
-    scale = 1.0 + float(np.max(np.abs(g_all)))
-    gmin = float(np.min(g_all))
-    close = np.flatnonzero(g_all <= gmin + 1e-9 * scale)
+    g_all = np.concatenate((g[-1:], g))  # t = 0 is the same event as t = 1
+    t_all = np.concatenate((_ZERO, ts))
+    scale = 1.0 + float(np.abs(g_all).max())
+    gmin = float(g_all.min())
+    close = (g_all <= gmin + 1e-9 * scale).nonzero()[0]
     if close.size > _MAX_CANDIDATES:
-        close = close[np.argsort(g_all[close], kind="stable")[:_MAX_CANDIDATES]]
+        close = close[g_all[close].argsort(kind="stable")[:_MAX_CANDIDATES]]
     cand_t = t_all[close]
     cand_t = np.where(cand_t >= 1.0, 0.0, cand_t)
     var, phi = _exact_at(a, b, cand_t)
-    best = int(np.argmin(var))
+    best = int(var.argmin())
     return TurningMatch(
         distance=float(np.sqrt(var[best])),
         rotation=_wrap_angle(float(phi[best])),
         shift=float(cand_t[best]),
     )
+
+
+def turning_lower_bound(poly_a: Any, poly_b: Any) -> float:
+    """A lower bound of ``d2(A, B)`` (eq. 2) that costs O(1) per pair once computed.
+
+    Write ``Θ(s) = 2πs + P(s)`` with ``P`` periodic. For any shift t and rotation φ,
+    ``∫ (Θ_A(s + t) + φ − Θ_B(s))² ds`` is at least the variance over s of
+    ``P_A(s + t) − P_B(s)``, which is at least ``(σ_A − σ_B)²`` (Cauchy–Schwarz), σ the
+    standard deviation of P over a period (:attr:`TurningFunction.spread`, the same for
+    every shift). Hence ``d2(A, B) ≥ |σ_A − σ_B|``. Not in the report: used to skip
+    models that cannot be the best match without changing the result.
+
+    Parameters
+    ----------
+    poly_a, poly_b : array_like or TurningFunction
+        As for :func:`turning_distance`.
+
+    Returns
+    -------
+    float
+        ``|σ_A − σ_B| ≤ d2(A, B)``.
+    """
+    a = _as_turning(poly_a, "poly_a")
+    b = _as_turning(poly_b, "poly_b")
+    return abs(a.spread - b.spread)

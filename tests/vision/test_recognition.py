@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -20,6 +22,7 @@ from kiel_drake.vision.recognition import (
     refine_rotation,
 )
 from kiel_drake.vision.shapes import MODEL_NAMES, SYMMETRY_ORDER
+from kiel_drake.vision.turning import turning_distance
 
 
 def angle_error(a: float, b: float, order: int = 1) -> float:
@@ -241,3 +244,134 @@ def test_benchmark_core_runs_on_a_tiny_set():
     plain = [(img, [(t.name, t.centroid, t.rotation) for t in truths]) for img, truths in images]
     rows2 = bench.run(images=plain, model_images=model_images, speed=False)
     assert rows2[3]["value"] == rows[3]["value"]
+
+
+# ------------------------------------------------------- pruned search, ties, tolerance
+def exhaustive(obj, models, omega, tol, scale_invariant):
+    """Best (d_O, name) over every model passing the circularity test, in library order."""
+    best = None
+    for m in models:
+        if abs(obj.normalised_area - m.normalised_area) > tol * m.normalised_area:
+            continue
+        d2 = turning_distance(m.turning, obj.plane_polygon).distance
+        size = 0.0 if scale_invariant else area_term(m.area, obj.area, omega)
+        d = float(np.hypot(d2, size))
+        if best is None or d < best[0]:
+            best = (d, m.name)
+    return best
+
+
+def test_skipping_by_lower_bound_gives_the_exhaustive_result(library, monkeypatch):
+    import kiel_drake.vision.recognition as recognition
+
+    calls = []
+
+    def counted(a, b):
+        calls.append(1)
+        return turning_distance(a, b)
+
+    monkeypatch.setattr(recognition, "turning_distance", counted)
+    rng = np.random.default_rng(21)
+    models = list(library)
+    for name in MODEL_NAMES:  # the same outlines at other sizes and poses: close rivals
+        for k, sc in enumerate((0.8, 1.25)):
+            img = render_scene([GroundTruth(name, (256.0, 256.0), 0.7 * k - 0.3, sc)], rng=rng)
+            (o,) = extract_objects(img)
+            models.append(model_from_object(f"{name}_{k}", o))
+    lib = ModelLibrary(models)
+    truths = [
+        GroundTruth("triangle_block", (110.0, 100.0), 2.2, 1.1),
+        GroundTruth("arch", (370.0, 110.0), -0.7, 0.9),
+        GroundTruth("screw_spanner", (250.0, 260.0), 0.35, 1.0),
+        GroundTruth("screw_nut", (90.0, 420.0), 1.3, 1.12),
+        GroundTruth("half_circle_block", (410.0, 410.0), -2.9, 0.86),
+        GroundTruth("mirrored_triangle", (250.0, 420.0), 0.5, 1.0),
+        GroundTruth("disc_distractor", (90.0, 250.0), 0.0, 1.0),
+        GroundTruth("l_bracket", (420.0, 270.0), 1.0, 0.9),
+    ]
+    objs = scene(truths, seed=22)
+    for omega, tol, si in ((0.1, 0.2, False), (1.0, float("inf"), False), (0.1, 0.5, True)):
+        calls.clear()
+        recs = recognise(objs, lib, omega=omega, circularity_tolerance=tol, scale_invariant=si)
+        compared = len(calls)
+        for o, r in zip(objs, recs, strict=True):
+            ref = exhaustive(o, lib, omega, tol, si)
+            assert r.candidate == ref[1]
+            assert r.distance == pytest.approx(ref[0], abs=1e-12)
+        preselected = sum(
+            abs(o.normalised_area - m.normalised_area) <= tol * m.normalised_area
+            for o in objs for m in lib
+        )
+        assert compared < preselected  # models were skipped
+
+
+def test_equal_models_first_in_library_order_wins(library):
+    arch = library["arch"]
+    twin = dataclasses.replace(arch, name="arch_twin")
+    objs = scene([GroundTruth("arch", (256.0, 256.0), 0.4, 1.05)], seed=23)
+    (r,) = recognise(objs, ModelLibrary([arch, twin, library["triangle_block"]]))
+    assert r.model == "arch"
+    (r,) = recognise(objs, ModelLibrary([library["triangle_block"], twin, arch]))
+    assert r.model == "arch_twin"
+
+
+def test_rotation_refinement_tolerance(library):
+    objs = scene([GroundTruth("screw_spanner", (256.0, 256.0), 1.1, 0.95)], seed=24)
+    (r,) = recognise(objs, library, refine_pose=False)
+    m = library["screw_spanner"]
+    args = (m.boundary - m.centroid, r.object.boundary - r.centroid, r.scale, r.rotation)
+    tight = refine_rotation(*args, tolerance=1e-10, iterations=50)
+    default = refine_rotation(*args)
+    assert abs(default - tight) < np.radians(0.02)
+    assert angle_error(tight, 1.1) < np.radians(0.2)
+    with pytest.raises(ValueError, match="tolerance"):
+        refine_rotation(*args, tolerance=0.0)
+    bad = args[1].copy()
+    bad[3, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        refine_rotation(args[0], bad, args[2], args[3])
+
+
+def test_gap_threshold_is_midway_between_accepted_and_rejected():
+    rows = [(0.10, "a", "a", True), (0.20, "b", "b", True), (0.40, "a", "x", False),
+            (0.50, "b", "y", False), (np.inf, None, "z", False)]
+    assert bench.gap_threshold(rows) == pytest.approx((0.30, 0.20, 0.40))
+    # a model instance nearest to a wrong model has to be rejected as well
+    rows.append((0.36, "a", "b", True))
+    assert bench.gap_threshold(rows) == pytest.approx((0.28, 0.20, 0.36))
+    # overlapping classes: the middle of the largest gap inside the overlap
+    over = [(0.1, "a", "a", True), (0.45, "a", "a", True), (0.2, "a", "x", False),
+            (0.25, "a", "x", False), (0.4, "a", "x", False)]
+    assert bench.gap_threshold(over)[0] == pytest.approx(0.325)
+    assert np.isnan(bench.gap_threshold(rows[:2])[0])
+
+
+def test_default_threshold_separates_the_synthetic_benchmark():
+    images, model_images = bench.synthetic_benchmark(n_scenes=2, seed=5)
+    rows = bench.run(images=images, model_images=model_images, speed=False)
+    by = {(r["metric"], r["method"]): r["value"] for r in rows}
+    assert by[("largest d_O, model instance", "turning d_O")] < DEFAULT_THRESHOLD
+    assert by[("smallest d_O, distractor", "turning d_O")] > DEFAULT_THRESHOLD
+    assert by[("threshold from the data", "turning d_O")] == pytest.approx(
+        0.5 * (by[("largest d_O, model instance", "turning d_O")]
+               + by[("smallest d_O, distractor", "turning d_O")])
+    )
+
+
+def test_rotations_refined_together_as_one_by_one(library):
+    truths = [
+        GroundTruth("triangle_block", (110.0, 100.0), 2.2, 1.1),
+        GroundTruth("arch", (370.0, 110.0), -0.7, 0.9),
+        GroundTruth("screw_spanner", (250.0, 260.0), 0.35, 1.0),
+        GroundTruth("screw_nut", (90.0, 420.0), 1.3, 1.12),
+        GroundTruth("half_circle_block", (410.0, 410.0), -2.9, 0.86),
+    ]
+    objs = scene(truths, seed=25)
+    together = recognise(objs, library)
+    plain = recognise(objs, library, refine_pose=False)
+    for r, p in zip(together, plain, strict=True):
+        assert r.accepted and r.turning_rotation == p.rotation
+        m = library[r.model]
+        alone = refine_rotation(m.boundary - m.centroid, r.object.boundary - r.centroid,
+                                r.scale, p.rotation)
+        assert r.rotation == pytest.approx(alone, abs=1e-12)

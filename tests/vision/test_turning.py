@@ -13,6 +13,7 @@ from kiel_drake.vision.turning import (
     clean_polygon,
     turning_distance,
     turning_function,
+    turning_lower_bound,
 )
 
 SEEDS = st.integers(min_value=0, max_value=2**32 - 1)
@@ -294,3 +295,114 @@ def test_report_shapes_are_simple_ccw_and_centred():
     b = turning_function(SHAPES["mirrored_triangle"])
     assert a.area / a.perimeter**2 == pytest.approx(b.area / b.perimeter**2)
     assert polygon_area(SHAPES["arch"]) == pytest.approx(120e-3 * 70e-3 - 50e-3 * 35e-3)
+
+
+# ---------------------------------------------------------------- lower bound, caching
+@settings(max_examples=30, deadline=None)
+@given(seed=SEEDS)
+def test_lower_bound_never_exceeds_the_distance(seed):
+    rng = np.random.default_rng(seed)
+    a = random_polygon(rng, int(rng.integers(3, 25)))
+    b = random_polygon(rng, int(rng.integers(3, 25)))
+    lb = turning_lower_bound(a, b)
+    assert 0.0 <= lb <= turning_distance(a, b).distance + 1e-12
+    assert lb == pytest.approx(
+        abs(turning_function(a).spread - turning_function(b).spread), abs=1e-15
+    )
+
+
+def test_lower_bound_of_report_shapes_and_spread_by_sampling():
+    names = list(SHAPES)
+    for i, x in enumerate(names):
+        for y in names[i:]:
+            d = turning_distance(SHAPES[x], SHAPES[y]).distance
+            assert turning_lower_bound(SHAPES[x], SHAPES[y]) <= d + 1e-12, (x, y)
+    tf = turning_function(SHAPES["screw_spanner"])
+    s = (np.arange(400000) + 0.5) / 400000
+    assert tf.spread == pytest.approx(np.std(tf(s) - 2 * np.pi * s), abs=1e-4)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=SEEDS)
+def test_spread_invariant_under_similarity_start_vertex_and_order(seed):
+    rng = np.random.default_rng(seed)
+    a = random_polygon(rng, int(rng.integers(3, 20)))
+    b = rng.uniform(0.1, 10.0) * a @ rot(float(rng.uniform(-np.pi, np.pi))).T
+    b = np.roll(b, int(rng.integers(0, len(a))), axis=0)[::-1]  # also clockwise
+    assert turning_function(b).spread == pytest.approx(turning_function(a).spread, abs=1e-9)
+
+
+def test_derived_quantities_are_cached_and_read_only():
+    tf = turning_function(SHAPES["arch"])
+    assert tf.jumps is tf.jumps
+    assert not tf.jumps.flags.writeable
+    assert tf.integral() == tf.integral()
+    with pytest.raises(ValueError):
+        tf.jumps[0] = 1.0
+
+
+def reference_first_intersection(p: np.ndarray, tol: float) -> tuple[int, int] | None:
+    """All pairs of non-adjacent edges by brute force, in (i, j) order."""
+    n = len(p)
+    q = np.roll(p, -1, axis=0)
+    eps = 1e-12 * (1.0 + float(np.max(np.abs(p))))
+
+    def orient(o, a, b):
+        v = (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+        return 0 if abs(v) <= tol else (1 if v > 0 else -1)
+
+    def on_seg(o, a, r):
+        return all(min(o[k], a[k]) - eps <= r[k] <= max(o[k], a[k]) + eps for k in (0, 1))
+
+    for i in range(n):
+        for j in range(i + 2, n):
+            if i == 0 and j == n - 1:
+                continue
+            a, b, c, d = p[i], q[i], p[j], q[j]
+            if not (
+                min(a[0], b[0]) <= max(c[0], d[0]) + eps
+                and min(c[0], d[0]) <= max(a[0], b[0]) + eps
+                and min(a[1], b[1]) <= max(c[1], d[1]) + eps
+                and min(c[1], d[1]) <= max(a[1], b[1]) + eps
+            ):
+                continue
+            s1, s2, s3, s4 = orient(c, d, a), orient(c, d, b), orient(a, b, c), orient(a, b, d)
+            if (s1 * s2 < 0 and s3 * s4 < 0) or (
+                (s1 == 0 and on_seg(c, d, a))
+                or (s2 == 0 and on_seg(c, d, b))
+                or (s3 == 0 and on_seg(a, b, c))
+                or (s4 == 0 and on_seg(a, b, d))
+            ):
+                return i, j
+    return None
+
+
+def test_simplicity_check_agrees_with_brute_force():
+    from kiel_drake.vision.turning import _segments_intersect
+
+    rng = np.random.default_rng(5)
+    hits = 0
+    for k in range(600):
+        n = int(rng.integers(4, 13))
+        if k % 3 == 0:  # integer grid: many collinear, touching and shared vertices
+            p = rng.integers(0, 5, (n, 2)).astype(float)
+        elif k % 3 == 1:
+            p = rng.normal(size=(n, 2))
+        else:  # mostly simple star polygons
+            p = random_polygon(rng, n)
+        ref = reference_first_intersection(p, 1e-12)
+        assert _segments_intersect(p, 1e-12) == ref
+        hits += ref is not None
+    assert 100 < hits < 550
+
+
+def test_convex_shortcut_still_rejects_a_twice_winding_star():
+    ang = np.arange(5) * 2 * np.pi / 5
+    pentagon = np.column_stack((np.cos(ang), np.sin(ang)))
+    pentagram = pentagon[[0, 2, 4, 1, 3]]  # turns left at every vertex, 4π in all
+    with pytest.raises(ValueError, match="intersect"):
+        clean_polygon(pentagram)
+    with pytest.raises(ValueError, match="intersect"):
+        clean_polygon(pentagram[::-1])
+    tf = turning_function(pentagon[::-1])  # convex, clockwise: accepted and reversed
+    assert tf.area > 0 and np.sum(tf.jumps) == pytest.approx(2 * np.pi)
