@@ -17,6 +17,9 @@ Demonstration → learning → application, as in report §3.6 (Fig. 11, 23):
    fed with the gripper position reconstructed from the stereo cameras at 10 Hz, drives the
    arm node by node: the spanner turns the screw through the friction grasp, in Drake's
    simulator with hydroelastic contact.
+5. **Obstacle** (Fig. 22b, :mod:`kiel_drake.behaviors.spanner_obstacle`): the same learned
+   structure executed by the free gripper past a box welded where it blocks one node; the
+   next nodes draw the gripper back to the trajectory.
 
 Calibration and demonstration stops are rendered with the arm (and the spanner) *at rest*
 at each stop — the joint angles set in the plant context, the screw turned with the
@@ -657,7 +660,8 @@ def application_pose(seed: int) -> SpannerPose:
 
 
 def cli_run(out: Path, seed: int = 0, log=print) -> tuple[list[dict], bool]:
-    """Calibrate, demonstrate, learn and apply (§3.4–3.6); write figures under ``out``."""
+    """Calibrate, demonstrate, learn and apply (§3.4–3.6), then the same trajectory past an
+    obstacle (Fig. 22b, :mod:`kiel_drake.behaviors.spanner_obstacle`); figures under ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -677,6 +681,11 @@ def cli_run(out: Path, seed: int = 0, log=print) -> tuple[list[dict], bool]:
         f"{math.degrees(pose.angle):.1f} deg ...")
     app = apply_trajectory(learned.smoothed, cal.calibration, pose, log=log)
     trajectory_plot(out / "spanner_trajectory.png", learned, demo, app)
+    from kiel_drake.behaviors import spanner_obstacle as so  # imports this module
+
+    log(f"obstacle (Fig. 22b): free gripper, box at node {so.BLOCKED_NODE} ...")
+    obstacle = so.apply_with_obstacle(learned.smoothed, cal.calibration, pose, log=log)
+    so.obstacle_figure(out / "spanner_obstacle.png", obstacle)
     demo_err = np.linalg.norm(demo.points3d - demo.truth3d, axis=1)
     raw_nodes = learned.raw.origin + learned.raw.vectors
     sm_nodes = learned.smoothed.origin + learned.smoothed.vectors
@@ -712,6 +721,7 @@ def cli_run(out: Path, seed: int = 0, log=print) -> tuple[list[dict], bool]:
         _row("application: nodes given up (Fig. 22b)", len(app.skipped), ""),
         _row("application: simulated / wall time",
              f"{app.sim_time:.1f} / {app.wall_time:.1f}", "s"),
+        *so.obstacle_rows(obstacle, "learned above"),
         _row("total wall time", round(time.perf_counter() - t0, 1), "s"),
     ]
     success = all(r.get("ok", True) for r in rows)

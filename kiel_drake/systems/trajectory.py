@@ -128,8 +128,13 @@ class TrajectoryAttractor(LeafSystem):
     period, offset, start_time : float
         Update timing (s).
     node_count : int or None
-        Execute only the first ``node_count`` nodes (≥ 2; the orientation plane stays that
-        of the whole structure). None: all.
+        Execute only ``node_count`` nodes from ``first_node`` on (≥ 2; the orientation plane
+        stays that of the whole structure). None: all up to the last.
+    first_node : int
+        Start at this node (0-based) instead of the first: the structure is placed so that
+        node ``first_node`` lies at the start point and node ``first_node + 1`` attracts
+        first (a part of the trajectory, e.g. a short run around an obstacle). The indices
+        in the status and the ``target`` output count from ``first_node``.
     """
 
     def __init__(
@@ -149,15 +154,24 @@ class TrajectoryAttractor(LeafSystem):
         offset: float = 0.0,
         start_time: float = 0.0,
         node_count: int | None = None,
+        first_node: int = 0,
     ) -> None:
         super().__init__()
         if node_count is not None and not 2 <= int(node_count):
             raise ValueError(f"node_count must be >= 2 or None, got {node_count}")
-        self._count = None if node_count is None else int(node_count)
         if not isinstance(structure, TrajectoryStructure):
             raise TypeError(
                 f"structure must be a TrajectoryStructure, got {type(structure).__name__}"
             )
+        if isinstance(first_node, bool) or not isinstance(first_node, (int, np.integer)):
+            raise TypeError(f"first_node must be an int, got {type(first_node).__name__}")
+        if not 0 <= int(first_node) <= len(structure) - 2:
+            raise ValueError(
+                f"first_node must lie in [0, {len(structure) - 2}] (at least 2 nodes left), "
+                f"got {first_node}"
+            )
+        self._first = int(first_node)
+        self._count = None if node_count is None else self._first + int(node_count)
         if not step > 0:
             raise ValueError(f"step must be > 0 (metres), got {step}")
         if not period > 0:
@@ -204,9 +218,14 @@ class TrajectoryAttractor(LeafSystem):
         new.measured = p
         if not old.started:
             start = p if self._start is None else self._start
-            nodes = self._structure.placed(start, *self._angles)[: self._count]
+            first = self._first
+            if first == 0:
+                nodes = self._structure.placed(start, *self._angles)[: self._count]
+            else:  # node `first` at the start point
+                rel = self._structure.placed(np.zeros(3), *self._angles)
+                nodes = (rel - rel[first] + start)[first: self._count]
             new.attractor = AttractorState(
-                nodes, self._structure.phis[: self._count], tolerance=self._tol,
+                nodes, self._structure.phis[first: self._count], tolerance=self._tol,
                 stall_updates=self._stall,
             )
             new.nodes = new.attractor.nodes.copy()
