@@ -15,6 +15,22 @@ other two. Pieces:
          └── rx90.position ← RBFInverseKinematics ← hand_position ───────────────────┘
          └── gripper.position ←──────────────────────────────────────────────────────┘
 
+**Engineering additions to §4.5** (documented, the field itself is the report's):
+
+* The hand is not a point: the tool centre point keeps a clearance of
+  :data:`HAND_CLEARANCE` (the hand's 55 mm half-width plus margin; σ from clearance plus
+  the 10 mm reconstruction inaccuracy, eq. 15–16).
+* Pre-goal approach: the field (attractor eq. 14 + repellers, virtual repellers at
+  near-null vectors) leads the hand to a pre-goal :data:`APPROACH_DISTANCE` in front of the
+  goal can along the tool axis; from there it moves straight in, slowing over the last 2 cm,
+  so that the finger plates close around the can (a side approach pushed the free can away).
+  During field navigation the hand stays behind the pre-goal (1 cm tolerance), no lower
+  than the grasp height less 5 mm (the goal stands on a support) and inside the IK box.
+* Grasp: grip :data:`GRIP_OPENING`, lift :data:`LIFT` at 5 mm/s (faster lifts let the can
+  slip in the plates' compliant hydroelastic contact: measured).
+* The goal can's own corners (within :data:`GOAL_RADIUS` of the goal) are neither
+  repellers nor counted by the occupied-space check (§4.4, Fig. 28).
+
 **Task input**: the goal's approximate position (the middle can's axis at grasp height) is
 given to the behaviour, as the report assumes the goal is known; the obstacles are *not*
 given: they are reconstructed from the eye-in-hand images (SUSAN corners on the printed
@@ -28,6 +44,7 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, field
+from dataclasses import field as _dc_field
 from pathlib import Path
 
 import cv2
@@ -74,6 +91,21 @@ SHELF_Z = 0.30
 GRASP_HEIGHT = 0.075  # TCP above the shelf when grasping (finger bottoms 25 mm above it)
 CAN_RADIUS, BOTTLE_RADIUS = 0.03, 0.033
 OBSTACLE_MODELS = ("fridge", "can_left", "bottle")
+#: Point clearance of the tool centre point (m): the hand's half-width (gripper bar 110 mm,
+#: finger plates ±50 mm about the tool axis) plus 15 mm margin (σ also takes the 10 mm
+#: reconstruction inaccuracy: the repellers beat the attractor within 80 mm).
+HAND_CLEARANCE = 0.07
+#: Pre-goal distance in front of the goal can, along −x (the tool axis), metres.
+APPROACH_DISTANCE = 0.12
+#: Commanded grip opening: 20 mm below the can's 60 mm diameter (600 N/m finger drive: the
+#: plates stop at 57 mm, measured 2.5 N normal force on each plate; 12 mm below gives 1.35 N).
+GRIP_OPENING = 0.040
+#: Lift height and lift step per 0.1 s period (5 mm/s): measured with the 2.5 N grip, a
+#: 20 mm/s lift let the can slip 17 mm and tilt 11 deg, 10 mm/s 9 mm and 6 deg, 5 mm/s
+#: 1 mm and 0.2 deg.
+LIFT, LIFT_STEP = 0.03, 0.0005
+#: Obstacle points within this horizontal distance of the goal are the goal can's own.
+GOAL_RADIUS = 0.10
 
 
 @dataclass
@@ -97,10 +129,17 @@ def default_layout() -> Layout:
 
 
 def random_layout(rng: np.random.Generator) -> Layout:
-    """A random refrigerator layout: goal in the middle, an obstacle on each side in front."""
+    """A random refrigerator layout: goal in the middle, an obstacle on each side in front.
+
+    The obstacles stand 20–80 mm in front of the goal and 155–210 mm beside it (axis to
+    axis, each side drawn independently), so they flank the hand's way in; this guarantees a
+    feasible gap: at least 0.31 − 0.063 = 0.247 m free between their surfaces for the 0.11 m
+    wide hand plus the repellers' reach on both sides, even with the reconstruction's ~3 cm
+    depth errors (which pull points towards the camera, i.e. into the gap).
+    """
     gx, gy = rng.uniform(0.84, 0.88), rng.uniform(-0.04, 0.04)
-    left = (gx - rng.uniform(0.02, 0.08), gy + rng.uniform(0.14, 0.19))
-    right = (gx - rng.uniform(0.02, 0.08), gy - rng.uniform(0.14, 0.19))
+    left = (gx - rng.uniform(0.02, 0.08), gy + rng.uniform(0.155, 0.21))
+    right = (gx - rng.uniform(0.02, 0.08), gy - rng.uniform(0.155, 0.21))
     start = (0.56, float(rng.uniform(-0.10, 0.10)), SHELF_Z + GRASP_HEIGHT + rng.uniform(0, 0.03))
     return Layout((gx, gy), left, right, start)
 
@@ -162,7 +201,11 @@ class ClearanceMonitor(LeafSystem):
 
                         ┌──────────────────┐
         query_object ──→│ ClearanceMonitor │──→ clearance  ((min distance, pair names))
+                        │                  │──→ object_clearance  (same, cans/bottle only)
                         └──────────────────┘
+
+    ``clearance`` covers all obstacles (cabinet included), ``object_clearance`` only the
+    objects on the shelf beside the way in (the left can and the bottle).
     """
 
     def __init__(self, plant, period: float = 0.05) -> None:
@@ -176,20 +219,29 @@ class ClearanceMonitor(LeafSystem):
                     (self._robot if name in ("rx90", "gripper") else self._obstacles).add(gid)
                     self._names[gid] = f"{name}:{body.name()}"
         self.DeclareAbstractInputPort("query_object", AbstractValue.Make(QueryObject()))
+        self._objects = {g for g, n in self._names.items()
+                         if n.split(":")[0] in ("can_left", "bottle")}
         self._min = self.DeclareAbstractState(AbstractValue.Make((np.inf, "")))
+        self._min_obj = self.DeclareAbstractState(AbstractValue.Make((np.inf, "")))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("clearance", self._min)
+        self.DeclareStateOutputPort("object_clearance", self._min_obj)
 
     def _update(self, context, state) -> None:
         query = self.get_input_port(0).Eval(context)
         best = context.get_abstract_state(self._min).get_value()
+        best_obj = context.get_abstract_state(self._min_obj).get_value()
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(0.3):
             a, b = pair.id_A, pair.id_B
             if (a in self._robot and b in self._obstacles) or (b in self._robot
                                                               and a in self._obstacles):
+                entry = (float(pair.distance), f"{self._names[a]} / {self._names[b]}")
                 if pair.distance < best[0]:
-                    best = (float(pair.distance), f"{self._names[a]} / {self._names[b]}")
+                    best = entry
+                if (a in self._objects or b in self._objects) and pair.distance < best_obj[0]:
+                    best_obj = entry
         state.get_mutable_abstract_state(self._min).set_value(best)
+        state.get_mutable_abstract_state(self._min_obj).set_value(best_obj)
 
 
 @dataclass
@@ -200,9 +252,12 @@ class FridgeResult:
     goal_error_mm: float
     min_clearance_mm: float
     clearance_pair: str
+    object_clearance_mm: float
     path_length: float
     straight_length: float
     lifted: bool
+    can_rise_mm: float
+    can_tilt_deg: float
     n_obstacle_points: int
     n_repellers: int
     n_virtual: int
@@ -213,22 +268,33 @@ class FridgeResult:
     field: ForceField | None = None
     occupied_conflict: bool = False
     message: str = ""
+    trace: list = _dc_field(default_factory=list)
 
     def row(self) -> dict:
         return {
             "reached_1cm": self.reached,
             "goal_err_mm": self.goal_error_mm,
             "min_clearance_mm": self.min_clearance_mm,
+            "object_clearance_mm": self.object_clearance_mm,
             "path_m": self.path_length,
             "straight_m": self.straight_length,
             "path_ratio": self.path_length / max(self.straight_length, 1e-9),
             "lifted": self.lifted,
+            "can_rise_mm": self.can_rise_mm,
+            "can_tilt_deg": self.can_tilt_deg,
             "obstacle_points": self.n_obstacle_points,
             "repellers": self.n_repellers,
             "virtual": self.n_virtual,
             "sim_s": self.sim_time,
             "wall_s": self.wall_time,
         }
+
+
+def _not_goal(points: np.ndarray, goal: np.ndarray, radius: float = GOAL_RADIUS) -> np.ndarray:
+    """Obstacle points that are not the goal's own corners (horizontally > radius away)."""
+    if points.shape[0] == 0:
+        return points
+    return points[np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) > radius]
 
 
 def occupied_space_check(ik: IKMixture, goal: np.ndarray, points: np.ndarray) -> bool:
@@ -241,12 +307,24 @@ def occupied_space_check(ik: IKMixture, goal: np.ndarray, points: np.ndarray) ->
 
 
 def run_episode(knowledge: FridgeKnowledge, layout: Layout, *, seed: int = 0,
-                max_time: float = 30.0, clearance: float = 0.08, step_length: float = 0.01
-                ) -> FridgeResult:
-    """One closed-loop approach-and-grasp in the refrigerator (§4.2–4.5)."""
+                max_time: float = 30.0, clearance: float = HAND_CLEARANCE,
+                step_length: float = 0.01, approach: float = APPROACH_DISTANCE,
+                max_wall: float = 240.0, grip_opening: float = GRIP_OPENING) -> FridgeResult:
+    """One closed-loop approach-and-grasp in the refrigerator (§4.2–4.5).
+
+    The force field (eq. 14–16) leads the hand's tool centre point to a pre-goal
+    ``approach`` m in front of the goal can (along −x, the tool axis); from there the hand
+    moves straight in and grasps (see :class:`~kiel_drake.systems.navigation.RBFNavigator`).
+    ``clearance`` is the point clearance of the tool centre point: it covers the hand's
+    half-width (110 mm wide gripper bar / finger plates ±50 mm about the tool axis) plus a
+    margin. The hand never goes below the grasp height less 5 mm (the goal stands on a
+    support: this follows from the given goal, not from the scene). The simulation stops
+    after ``max_time`` simulated or ``max_wall`` wall-clock seconds.
+    """
     goal = layout.goal_position
+    pre_goal = goal - np.array([approach, 0.0, 0.0])
     start = np.asarray(layout.start, dtype=float)
-    for name, p in (("goal", goal), ("start", start)):
+    for name, p in (("goal", goal), ("pre-goal", pre_goal), ("start", start)):
         if not knowledge.ik.contains(p):
             raise ValueError(f"{name} {p} lies outside the trained IK workspace "
                              f"{fik.WORKSPACE_LO} .. {fik.WORKSPACE_HI}")
@@ -258,11 +336,18 @@ def run_episode(knowledge: FridgeKnowledge, layout: Layout, *, seed: int = 0,
     grey = builder.AddNamedSystem("grey", fcal.make_grey_camera(seed))
     detector = builder.AddNamedSystem(
         "detector", ObstacleDetector(knowledge.hme, fcal.camera_pose))
-    ff = ForceField(goal, clearance=clearance, inaccuracy=0.01)
-    nav = Navigator(ff, step_length=step_length, goal_tolerance=0.004, seed=seed)
+    ff = ForceField(pre_goal, clearance=clearance, inaccuracy=0.01)
+    nav = Navigator(ff, step_length=step_length, goal_tolerance=0.008, seed=seed)
+    # Field steps stay inside the trained IK box, no lower than the grasp height less 5 mm and
+    # no further in than 1 cm past the pre-goal (the straight approach does the rest).
+    lo, hi = fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005
+    lo[2] = max(lo[2], goal[2] - 0.005)
+    hi[0] = min(hi[0], pre_goal[0] + 0.01)
     navigator = builder.AddNamedSystem(
         "navigator", RBFNavigator(nav, fik.tcp_position, start=start,
-                                  bounds=(fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005)))
+                                  bounds=(lo, hi), grasp_goal=goal,
+                                  approach_step=0.004, lift_step=LIFT_STEP, lift=LIFT,
+                                  grip_opening=grip_opening))
     ik = builder.AddNamedSystem("ik", RBFInverseKinematics(knowledge.ik))
     monitor = builder.AddNamedSystem("monitor", ClearanceMonitor(plant))
     builder.Connect(station.GetOutputPort("hand.rgba"), grey.get_input_port())
@@ -283,11 +368,18 @@ def run_episode(knowledge: FridgeKnowledge, layout: Layout, *, seed: int = 0,
     plant_ctx = plant.GetMyContextFromRoot(context)
     z0 = plant.EvalBodyPoseInWorld(plant_ctx, goal_body).translation()[2]
     tcp_at_arrival = None
+    trace = []
     t = 0.0
-    while t < max_time:
+    while t < max_time and time.perf_counter() - t_wall < max_wall:
         t += 0.5
         simulator.AdvanceTo(t)
         status = navigator.GetOutputPort("status").Eval(nav_ctx)
+        # FOR MEASURING ONLY (after the fact): the can pose and the gripper over time.
+        x_st = station.GetOutputPort("rx90.state").Eval(station.GetMyContextFromRoot(context))
+        grip = station.GetOutputPort("gripper.state").Eval(station.GetMyContextFromRoot(context))
+        trace.append((t, status.phase, fik.tcp_position(np.asarray(x_st[:6])),
+                      plant.EvalBodyPoseInWorld(plant_ctx, goal_body).translation().copy(),
+                      float(grip[0])))
         if status.phase in ("grasp", "lift", "done") and tcp_at_arrival is None:
             q = station.GetOutputPort("rx90.state").Eval(station.GetMyContextFromRoot(context))
             tcp_at_arrival = fik.tcp_position(np.asarray(q[:6]))
@@ -296,23 +388,37 @@ def run_episode(knowledge: FridgeKnowledge, layout: Layout, *, seed: int = 0,
     status = navigator.GetOutputPort("status").Eval(nav_ctx)
     obs = detector.GetOutputPort("obstacles").Eval(detector.GetMyContextFromRoot(context))
     clr = monitor.GetOutputPort("clearance").Eval(monitor.GetMyContextFromRoot(context))
-    can_now = plant.EvalBodyPoseInWorld(plant_ctx, goal_body).translation()
+    clr_obj = monitor.GetOutputPort("object_clearance").Eval(
+        monitor.GetMyContextFromRoot(context))
+    X_can = plant.EvalBodyPoseInWorld(plant_ctx, goal_body)
+    can_now = X_can.translation()
+    tilt = float(np.degrees(np.arccos(np.clip(X_can.rotation().matrix()[2, 2], -1.0, 1.0))))
+    upright = tilt < 15.0
+    q_end = station.GetOutputPort("rx90.state").Eval(station.GetMyContextFromRoot(context))
+    tcp_end = fik.tcp_position(np.asarray(q_end[:6]))
+    held = np.hypot(*(can_now[:2] - tcp_end[:2])) < 0.03
     truth = np.array([layout.goal[0], layout.goal[1], SHELF_Z + GRASP_HEIGHT])
     err = (np.linalg.norm(tcp_at_arrival - truth) * 1000.0 if tcp_at_arrival is not None
            else float("nan"))
+    # Commanded hand path from the measured start to the grasp (sensing moves excluded).
     path = np.array(status.path)
-    nav_path = path[1:] if len(path) > 1 else path
-    length = float(np.linalg.norm(np.diff(nav_path, axis=0), axis=1).sum()) if len(
-        nav_path) > 1 else 0.0
+    if status.phase in ("grasp", "lift", "done") and len(path):
+        path = path[: int(np.argmin(np.linalg.norm(path - goal, axis=1))) + 1]
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(
+        path) > 1 else 0.0
     straight = float(np.linalg.norm(goal - start))
     return FridgeResult(
         reached=bool(np.isfinite(err) and err <= 10.0),
         goal_error_mm=float(err),
         min_clearance_mm=1000.0 * clr[0],
         clearance_pair=clr[1],
+        object_clearance_mm=1000.0 * clr_obj[0],
         path_length=length,
         straight_length=straight,
-        lifted=bool(can_now[2] - z0 > 0.02),
+        lifted=bool(can_now[2] - z0 > 0.02 and upright and held
+                    and status.phase == "done"),
+        can_rise_mm=float(1000.0 * (can_now[2] - z0)),
+        can_tilt_deg=tilt,
         n_obstacle_points=int(obs.points.shape[0]),
         n_repellers=int(ff.repellers.shape[0]),
         n_virtual=int(ff.virtual_repellers.shape[0]),
@@ -321,8 +427,9 @@ def run_episode(knowledge: FridgeKnowledge, layout: Layout, *, seed: int = 0,
         status=status,
         observation=obs,
         field=ff,
-        occupied_conflict=occupied_space_check(knowledge.ik, goal, obs.points),
+        occupied_conflict=occupied_space_check(knowledge.ik, goal, _not_goal(obs.points, goal)),
         message=status.message,
+        trace=trace,
     )
 
 
@@ -393,11 +500,12 @@ def write_figures(out: Path, knowledge: FridgeKnowledge, layout: Layout, result:
         if R.size:
             ax.scatter(R[near, 1], R[near, 0], s=6, c="r", label="repellers (|dz| < 6 cm)")
         ax.scatter([g[1]], [g[0]], marker="*", s=120, c="b", label="goal")
+        ax.scatter([ff.goal[1]], [ff.goal[0]], marker="+", s=80, c="b", label="pre-goal")
         path = np.array(result.status.path) if result.status is not None else np.zeros((0, 3))
         if len(path):
             ax.plot(path[:, 1], path[:, 0], "g-", lw=2, label="hand path (closed loop)")
         for s in starts or []:
-            res = navigate(s, g, field=ff, step_length=0.01, max_steps=400, seed=1)
+            res = navigate(s, ff.goal, field=ff, step_length=0.01, max_steps=400, seed=1)
             ax.plot(res.path[:, 1], res.path[:, 0], "c-", lw=1)
         ax.set_xlabel("world y (m)")
         ax.set_ylabel("world x (m)")
@@ -466,10 +574,14 @@ def cli_evaluate(out: Path, trials: int, seed: int, log=print) -> tuple[list[dic
         "reached_1cm": reached,
         "collisions": collisions,
         "min_clearance_mm": min((r["min_clearance_mm"] for r in done), default=float("nan")),
+        "min_object_clearance_mm": min((r["object_clearance_mm"] for r in done),
+                                       default=float("nan")),
         "mean_goal_err_mm": float(np.nanmean([r["goal_err_mm"] for r in done]))
         if done else float("nan"),
         "mean_path_ratio": float(np.mean([r["path_ratio"] for r in done])) if done else
         float("nan"),
+        "max_path_ratio": max((r["path_ratio"] for r in done), default=float("nan")),
+        "mean_wall_s": float(np.mean([r["wall_s"] for r in done])) if done else float("nan"),
         "lifted": sum(bool(r["lifted"]) for r in done),
     }
     ok = reached >= int(np.ceil(0.95 * len(rows))) and collisions == 0

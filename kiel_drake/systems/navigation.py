@@ -209,11 +209,20 @@ class RBFNavigator(LeafSystem):
     Phases: ``sense`` (hold, then back off ``sense_step`` along −x, let the detector take
     the pair, come back), ``navigate`` (one field step of ``step_length`` every period; after
     ``sense_every`` m of path, sense again while the goal is further than ``sense_until``),
-    ``grasp`` (close the gripper to ``grip_opening``), ``lift`` and ``done``. Steps are
-    clipped into ``bounds`` (lower, upper corner), e.g. the IK mixture's trained box. The hand
-    position is measured by ``hand_position(q)`` (forward kinematics of the measured joints).
-    Obstacle points within ``goal_radius`` (horizontally) of the goal are the goal's own
-    corners and are not made repellers.
+    ``approach`` (only when ``grasp_goal`` differs from the field's goal, see below),
+    ``arrive``, ``grasp`` (close the gripper to ``grip_opening``), ``lift`` and ``done``. Steps
+    are clipped into ``bounds`` (lower, upper corner), e.g. the IK mixture's trained box. The
+    hand position is measured by ``hand_position(q)`` (forward kinematics of the measured
+    joints). Obstacle points within ``goal_radius`` (horizontally) of the grasp goal are the
+    goal's own corners and are not made repellers.
+
+    **Pre-goal approach** (an engineering addition to §4.5, documented): a parallel-jaw hand
+    can only close around the can if it arrives along its tool axis, centred on the can. When
+    ``grasp_goal`` is given, the force field's goal is a *pre-goal* in front of the can (the
+    caller puts it there); once the field has brought the hand to it, the hand moves in a
+    straight line to ``grasp_goal`` at ``approach_step`` per period (slowing near the goal),
+    then grasps. The lift is ramped at ``lift_step`` per period (a gentle grip tolerates no
+    jerk).
     """
 
     def __init__(
@@ -234,6 +243,11 @@ class RBFNavigator(LeafSystem):
         rest_speed: float = 0.01,
         settle: float = 0.4,
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
+        grasp_goal: np.ndarray | None = None,
+        approach_step: float | None = None,
+        lift_step: float | None = None,
+        grip_time: float = 1.2,
+        hold_time: float = 1.0,
     ) -> None:
         super().__init__()
         self._bounds = None if bounds is None else (np.asarray(bounds[0], dtype=float),
@@ -246,6 +260,19 @@ class RBFNavigator(LeafSystem):
         self._sense_until, self._max_sensing = float(sense_until), int(max_sensing)
         self._goal_radius, self._grip = float(goal_radius), float(grip_opening)
         self._lift, self._rest, self._settle = float(lift), float(rest_speed), float(settle)
+        self._grasp_goal = (navigator.field.goal.copy() if grasp_goal is None
+                            else np.asarray(grasp_goal, dtype=float).copy())
+        if self._grasp_goal.shape != navigator.field.goal.shape or not np.all(
+                np.isfinite(self._grasp_goal)):
+            raise ValueError(f"grasp_goal must be a finite {navigator.field.goal.shape} vector, "
+                             f"got {np.shape(grasp_goal)}")
+        L = navigator.step_length
+        self._approach_step = L if approach_step is None else float(approach_step)
+        self._lift_step = L if lift_step is None else float(lift_step)
+        if not (self._approach_step > 0 and self._lift_step > 0):
+            raise ValueError("approach_step and lift_step must be positive")
+        self._grip_time, self._hold_time = float(grip_time), float(hold_time)
+        self._period = float(period)
         self._seen = 0
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
@@ -268,7 +295,7 @@ class RBFNavigator(LeafSystem):
             return
         pts = obs.points[self._seen:]
         self._seen = obs.points.shape[0]
-        g = self._nav.field.goal
+        g = self._grasp_goal
         far = np.hypot(pts[:, 0] - g[0], pts[:, 1] - g[1]) > self._goal_radius
         self._nav.observe(pts[far])
 
@@ -281,7 +308,7 @@ class RBFNavigator(LeafSystem):
         at_rest = np.max(np.abs(x[6:])) < self._rest
         obs: ObstacleObservation = self.get_input_port(0).Eval(context)
         P = np.asarray(self._hand(np.asarray(x[:6])))
-        goal = self._nav.field.goal
+        goal = self._grasp_goal
         phase = s.phase
         back = s.anchor - np.array([self._sense_step, 0.0, 0.0])
         if phase == "start":
@@ -313,26 +340,37 @@ class RBFNavigator(LeafSystem):
             new.target = nxt
             new.path.append(nxt.copy())
             if self._nav.reached:
-                new.phase, new.t_phase = "arrive", t
+                new.phase, new.t_phase = "approach", t
             elif (new.travelled >= self._sense_every and s.n_sensing < self._max_sensing
                   and np.linalg.norm(goal - nxt) > self._sense_until):
                 new.phase, new.anchor, new.t_phase = "sense_hold", nxt.copy(), t
+        elif phase == "approach":
+            # Straight along the tool axis to the grasp goal, slowing down over the last 2 cm.
+            left = float(np.linalg.norm(goal - s.target))
+            step = self._approach_step * min(1.0, max(0.25, left / 0.02))
+            new.target = self._ramp(s.target, goal, step)
+            new.path.append(new.target.copy())
+            if np.linalg.norm(new.target - goal) < 1e-9:
+                new.phase, new.t_phase = "arrive", t
         elif phase == "arrive":
             if at_rest and np.linalg.norm(P - goal) < 0.01 or t - s.t_phase > 2.0:
                 new.phase, new.t_phase, new.opening = "grasp", t, self._grip
         elif phase == "grasp":
-            if t - s.t_phase > 1.2:
+            if t - s.t_phase > self._grip_time:
                 new.phase, new.t_phase = "lift", t
         elif phase == "lift":
-            new.target = self._ramp(s.target, goal + np.array([0.0, 0.0, self._lift]))
-            if t - s.t_phase > 1.5:
+            top = goal + np.array([0.0, 0.0, self._lift])
+            new.target = self._ramp(s.target, top, self._lift_step)
+            ramp_time = self._period * np.ceil(self._lift / self._lift_step)
+            if np.linalg.norm(new.target - top) < 1e-9 and (
+                    t - s.t_phase > ramp_time + self._hold_time):
                 new.phase = "done"
         state.get_mutable_abstract_state(self._status).set_value(new)
 
-    def _ramp(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def _ramp(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
         d = b - a
         n = float(np.linalg.norm(d))
-        L = self._nav.step_length
+        L = self._nav.step_length if step is None else step
         return b.copy() if n <= L else a + d * (L / n)
 
     def _calc_hand(self, context, output: BasicVector) -> None:

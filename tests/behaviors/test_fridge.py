@@ -38,9 +38,15 @@ def test_random_layouts_lie_in_the_trained_workspace(ik):
     for _ in range(20):
         layout = fridge.random_layout(rng)
         assert ik.contains(layout.goal_position) and ik.contains(np.asarray(layout.start))
-        # Obstacles never overlap the goal can.
+        # Obstacles never overlap the goal can; they flank the way in, leaving a feasible gap.
         for obstacle in (layout.can_left, layout.bottle):
             assert np.hypot(obstacle[0] - layout.goal[0], obstacle[1] - layout.goal[1]) > 0.13
+            assert 0.02 <= layout.goal[0] - obstacle[0] <= 0.08
+            assert abs(obstacle[1] - layout.goal[1]) >= 0.155
+        assert layout.can_left[1] > layout.goal[1] > layout.bottle[1]
+        # The pre-goal of the straight approach lies in the trained workspace too.
+        pre = layout.goal_position - [fridge.APPROACH_DISTANCE, 0.0, 0.0]
+        assert ik.contains(pre)
 
 
 def test_rendered_dot_image_is_associated_with_the_sheet():
@@ -93,6 +99,11 @@ def test_occupied_space_check(ik):
     assert fridge.occupied_space_check(ik, goal, on_forearm[None])
     assert not fridge.occupied_space_check(ik, goal, np.array([[0.8, 0.4, 0.9]]))
     assert not fridge.occupied_space_check(ik, goal, np.zeros((0, 3)))
+    # The goal can's own corners (around the tool centre point) are not obstacles.
+    own = goal + np.array([[0.02, 0.01, 0.0], [-0.03, -0.02, 0.03]])
+    assert fridge.occupied_space_check(ik, goal, own)  # inside the hand segment ...
+    kept = fridge._not_goal(np.vstack([own, on_forearm]), goal)
+    assert kept.shape == (1, 3) and np.allclose(kept[0], on_forearm)  # ... but filtered out
 
 
 def test_episode_refuses_goal_outside_workspace(ik):

@@ -124,3 +124,46 @@ def test_detect_obstacles_on_rendered_fridge(rendered_hme):
     blank = np.full_like(near, 128)
     c2, cam2, w2 = detect_obstacles(blank, blank, rendered_hme, fcal.camera_pose(q_far))
     assert c2.shape == (0, 2) and w2.shape == (0, 3)
+
+
+def test_navigator_pre_goal_then_straight_approach(ik):
+    """Field to a pre-goal in front of the goal, then straight in along +x, grasp, lift."""
+    goal, start = np.array([0.80, 0.02, 0.40]), np.array([0.60, -0.04, 0.42])
+    pre = goal - np.array([0.10, 0.0, 0.0])
+    builder = DiagramBuilder()
+    nav = Navigator(ForceField(pre, clearance=0.06), step_length=0.01, goal_tolerance=0.004)
+    navigator = builder.AddSystem(RBFNavigator(
+        nav, fik.tcp_position, start=start, grasp_goal=goal, approach_step=0.005,
+        lift_step=0.002, lift=0.02, max_sensing=0,
+        bounds=(fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005)))
+    ik_sys = builder.AddSystem(RBFInverseKinematics(ik))
+    arm = builder.AddSystem(_PerfectArm())
+    builder.Connect(navigator.GetOutputPort("hand_position"), ik_sys.get_input_port())
+    builder.Connect(ik_sys.get_output_port(), arm.get_input_port())
+    builder.Connect(arm.get_output_port(), navigator.GetInputPort("rx90.state"))
+    builder.ExportInput(navigator.GetInputPort("obstacles"), "obstacles")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("obstacles").FixValue(context, ObstacleObservation())
+    Simulator(diagram, context).AdvanceTo(12.0)
+    status = navigator.GetOutputPort("status").Eval(navigator.GetMyContextFromRoot(context))
+    assert status.phase == "done"
+    path = np.array(status.path)
+    assert np.linalg.norm(path[-1] - goal) < 1e-9  # the approach ends exactly at the goal
+    # The last 8 cm are a straight move along +x at the goal's y and z.
+    tail = path[path[:, 0] > goal[0] - 0.08]
+    assert len(tail) > 5
+    assert np.max(np.abs(tail[:, 1:] - goal[1:])) < 0.009
+    assert np.all(np.diff(tail[:, 0]) > 0)
+    assert status.opening < 0.08  # closed for the grasp
+    assert np.allclose(status.target, goal + [0.0, 0.0, 0.02])  # lifted
+
+
+def test_navigator_rejects_bad_grasp_goal():
+    nav = Navigator(ForceField(np.array([0.7, 0.0, 0.4])), step_length=0.01)
+    with pytest.raises(ValueError, match="grasp_goal"):
+        RBFNavigator(nav, fik.tcp_position, start=np.array([0.6, 0.0, 0.4]),
+                     grasp_goal=np.array([0.8, 0.0]))
+    with pytest.raises(ValueError, match="approach_step"):
+        RBFNavigator(nav, fik.tcp_position, start=np.array([0.6, 0.0, 0.4]),
+                     approach_step=0.0)
