@@ -18,7 +18,6 @@ Ground truth (``body_poses``) is read only to measure the restored relation.
 
 from __future__ import annotations
 
-import copy
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,7 +80,6 @@ MODEL_OBJECTS = ["triangle_block", "half_circle_block", "arch", "screw_nut", "ca
 DISTRACTORS = ["mirrored_triangle", "l_bracket", "disc_distractor"]
 CALIBRATION_BLOCK = [[-0.03, -0.02], [0.03, -0.02], [0.03, 0.02], [-0.03, 0.02]]
 MODEL_SPOT = (0.6, 0.0, 0.0)
-COLOURS = {"default": [0.93, 0.91, 0.86, 1.0]}
 VIEW_X = (0.40, 0.80)
 VIEW_Y = (-0.20, 0.20)
 
@@ -567,7 +565,3 @@ def draw_scene(image: np.ndarray, recognitions, hull: np.ndarray | None = None) 
     if hull is not None and len(hull) >= 3:
         cv2.polylines(canvas, [np.round(hull).astype(np.int32)], True, (0, 200, 255), 1)
     return canvas
-
-
-def copy_objects(objects: list[SceneObject]) -> list[SceneObject]:
-    return [copy.deepcopy(o) for o in objects]
