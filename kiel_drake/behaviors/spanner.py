@@ -447,6 +447,46 @@ def grasp_plan(pose: SpannerPose, q0: np.ndarray) -> MotionPlan:
     return plan
 
 
+def build_attraction_loop(builder: DiagramBuilder, scenario: Scenario,
+                          calibration: StereoCalibration, structure: TrajectoryStructure,
+                          plan: MotionPlan, *, grasped: bool, phi_xy: float, step: float,
+                          period: float, t_start: float, stall_updates: int,
+                          node_count: int, first_node: int = 0):
+    """The closed loop of §3.5.2 in ``builder``: stereo cameras → GreyCamera → GripperTracker
+    → StereoReconstructor → TrajectoryAttractor → ArmCommander → station.
+
+    ``plan`` is the prepared motion until ``t_start`` (grasp or approach); after it the
+    attractor drives the arm from the reference point the cameras measure. Returns the
+    station, tracker and attractor systems.
+    """
+    station = builder.AddNamedSystem("station", build_station(scenario))
+    greys = []
+    for name in ("left", "right"):
+        grey = builder.AddNamedSystem(f"{name}.grey", GreyCamera())
+        builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
+        greys.append(grey)
+    initial = predicted_image_points(calibration, plan.q_end)
+    tracker = builder.AddNamedSystem("tracker", GripperTracker(
+        initial, period=period, offset=0.001, start_time=t_start, patch_size=PATCH,
+        grasped=grasped))
+    builder.Connect(greys[0].get_output_port(), tracker.GetInputPort("left_image"))
+    builder.Connect(greys[1].get_output_port(), tracker.GetInputPort("right_image"))
+    recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
+    builder.Connect(tracker.GetOutputPort("image_points"), recon.get_input_port())
+    attractor = builder.AddNamedSystem("attractor", TrajectoryAttractor(
+        structure, phi_xy=phi_xy, reference_in_tcp=REFERENCE_IN_TCP, yaw_offset=math.pi,
+        step=step, period=period, offset=0.002, start_time=t_start,
+        stall_updates=stall_updates, first_node=first_node, node_count=node_count))
+    builder.Connect(recon.get_output_port(), attractor.GetInputPort("position"))
+    commander = builder.AddNamedSystem("commander", ArmCommander(
+        plan.q_trajectory(), t_start + 0.05, period=period, offset=0.003))
+    builder.Connect(attractor.GetOutputPort("tcp_pose"), commander.get_input_port())
+    builder.Connect(commander.get_output_port(), station.GetInputPort("rx90.position"))
+    fingers = builder.AddNamedSystem("fingers", TrajectorySource(plan.gripper_trajectory()))
+    builder.Connect(fingers.get_output_port(), station.GetInputPort("gripper.position"))
+    return station, tracker, attractor
+
+
 def apply_trajectory(
     structure: TrajectoryStructure,
     calibration: StereoCalibration,
@@ -473,33 +513,12 @@ def apply_trajectory(
     if max_nodes is not None and max_nodes < 2:
         raise ValueError(f"max_nodes must be >= 2, got {max_nodes}")
     n_nodes = len(structure) if max_nodes is None else min(int(max_nodes), len(structure))
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", build_station(scenario))
     period = 0.1
-    greys = []
-    for name in ("left", "right"):
-        grey = builder.AddNamedSystem(f"{name}.grey", GreyCamera())
-        builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
-        greys.append(grey)
-    initial = predicted_image_points(calibration, plan.q_end)
-    tracker = builder.AddNamedSystem("tracker", GripperTracker(
-        initial, period=period, offset=0.001, start_time=t_start, patch_size=PATCH,
-        grasped=True))
-    builder.Connect(greys[0].get_output_port(), tracker.GetInputPort("left_image"))
-    builder.Connect(greys[1].get_output_port(), tracker.GetInputPort("right_image"))
-    recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
-    builder.Connect(tracker.GetOutputPort("image_points"), recon.get_input_port())
-    attractor = builder.AddNamedSystem("attractor", TrajectoryAttractor(
-        structure, phi_xy=pose.angle - demo_pose.angle, reference_in_tcp=REFERENCE_IN_TCP,
-        yaw_offset=math.pi, step=step, period=period, offset=0.002, start_time=t_start,
-        stall_updates=15, node_count=n_nodes))
-    builder.Connect(recon.get_output_port(), attractor.GetInputPort("position"))
-    commander = builder.AddNamedSystem("commander", ArmCommander(
-        plan.q_trajectory(), t_start + 0.05, period=period, offset=0.003))
-    builder.Connect(attractor.GetOutputPort("tcp_pose"), commander.get_input_port())
-    builder.Connect(commander.get_output_port(), station.GetInputPort("rx90.position"))
-    fingers = builder.AddNamedSystem("fingers", TrajectorySource(plan.gripper_trajectory()))
-    builder.Connect(fingers.get_output_port(), station.GetInputPort("gripper.position"))
+    builder = DiagramBuilder()
+    station, tracker, attractor = build_attraction_loop(
+        builder, scenario, calibration, structure, plan, grasped=True,
+        phi_xy=pose.angle - demo_pose.angle, step=step, period=period, t_start=t_start,
+        stall_updates=15, node_count=n_nodes)
     arm_log = LogVectorOutput(station.GetOutputPort("rx90.state"), builder, 0.05)  # measuring
     diagram = builder.Build()
     sim = Simulator(diagram)

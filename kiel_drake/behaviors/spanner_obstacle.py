@@ -37,15 +37,13 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import LogVectorOutput
 
 from kiel_drake.behaviors import spanner as sp
 from kiel_drake.planning.trajectory import TrajectoryStructure
 from kiel_drake.robot.motion import MotionPlan
-from kiel_drake.robot.station import Scenario, build_station, default_scenario_path, load_scenario
-from kiel_drake.systems.camera import GreyCamera
-from kiel_drake.systems.stereo import GripperTracker, StereoReconstructor
-from kiel_drake.systems.trajectory import ArmCommander, TrajectoryAttractor, tcp_for_reference
+from kiel_drake.robot.station import Scenario, default_scenario_path, load_scenario
+from kiel_drake.systems.trajectory import TrajectoryAttractor, tcp_for_reference
 from kiel_drake.vision.stereo import StereoCalibration
 
 __all__ = [
@@ -331,31 +329,10 @@ def apply_with_obstacle(
     t_start = plan.duration
     period = 0.1
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", build_station(scenario))
-    greys = []
-    for name in ("left", "right"):
-        grey = builder.AddNamedSystem(f"{name}.grey", GreyCamera())
-        builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
-        greys.append(grey)
-    initial = sp.predicted_image_points(calibration, plan.q_end)
-    tracker = builder.AddNamedSystem("tracker", GripperTracker(
-        initial, period=period, offset=0.001, start_time=t_start, patch_size=sp.PATCH,
-        grasped=False))
-    builder.Connect(greys[0].get_output_port(), tracker.GetInputPort("left_image"))
-    builder.Connect(greys[1].get_output_port(), tracker.GetInputPort("right_image"))
-    recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
-    builder.Connect(tracker.GetOutputPort("image_points"), recon.get_input_port())
-    attractor = builder.AddNamedSystem("attractor", TrajectoryAttractor(
-        structure, phi_xy=phi_xy, reference_in_tcp=sp.REFERENCE_IN_TCP, yaw_offset=math.pi,
-        step=step, period=period, offset=0.002, start_time=t_start,
-        stall_updates=stall_updates, first_node=first, node_count=last - first + 1))
-    builder.Connect(recon.get_output_port(), attractor.GetInputPort("position"))
-    commander = builder.AddNamedSystem("commander", ArmCommander(
-        plan.q_trajectory(), t_start + 0.05, period=period, offset=0.003))
-    builder.Connect(attractor.GetOutputPort("tcp_pose"), commander.get_input_port())
-    builder.Connect(commander.get_output_port(), station.GetInputPort("rx90.position"))
-    fingers = builder.AddNamedSystem("fingers", TrajectorySource(plan.gripper_trajectory()))
-    builder.Connect(fingers.get_output_port(), station.GetInputPort("gripper.position"))
+    station, tracker, attractor = sp.build_attraction_loop(
+        builder, scenario, calibration, structure, plan, grasped=False, phi_xy=phi_xy,
+        step=step, period=period, t_start=t_start, stall_updates=stall_updates,
+        first_node=first, node_count=last - first + 1)
     arm_log = LogVectorOutput(station.GetOutputPort("rx90.state"), builder, 0.05)  # measuring
     found_log = LogVectorOutput(tracker.GetOutputPort("found"), builder, period)
     diagram = builder.Build()
