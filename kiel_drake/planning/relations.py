@@ -149,8 +149,9 @@ def match_pairs(
 
     ``distance_to_model(i, name)`` is d_O between scene object i and the model ``name``
     (eq. 6). d_R of a pair and a triple is the larger of the two object distances (eq. 8);
-    each pair keeps its nearest triple (eq. 9). Ties are broken deterministically by
-    (d_R, grasped index, target index).
+    each pair keeps its nearest triple (eq. 9), the most recently learned one when several
+    triples of the same models are equally near. Ties between pairs are broken
+    deterministically by (d_R, grasped index, target index).
     """
     matches = []
     for i in range(n_objects):
@@ -161,7 +162,7 @@ def match_pairs(
             for relation in relations.relations:
                 d = max(distance_to_model(i, relation.grasped),
                         distance_to_model(j, relation.target))
-                if best is None or d < best.distance:
+                if best is None or d <= best.distance:  # ties: the latest learned triple
                     best = PairMatch(i, j, relation, float(d))
             if best is not None and best.distance < threshold:
                 matches.append(best)

@@ -52,3 +52,11 @@ def test_relation_set_round_trip_and_corrupt_file(tmp_path):
     path.write_text(text.replace('"phi"', '"phu"'))
     with pytest.raises(StoreError):
         RelationSet.load(path)
+
+
+def test_latest_triple_of_the_same_models_wins():
+    old = Relation("a", "b", 0.1, 0.0, np.array([0.1, 0.0]))
+    new = Relation("a", "b", -0.5, 0.0, np.array([0.0, 0.2]))
+    table = {(0, "a"): 0.05, (1, "b"): 0.02}
+    matches = match_pairs(2, RelationSet([old, new]), lambda i, n: table.get((i, n), 1.0), 0.2)
+    assert matches[0].relation is new
