@@ -59,6 +59,7 @@ class GraspRecord:
     q_grasp: np.ndarray | None = None
     q_release: np.ndarray | None = None
     closing: bool = False
+    last_rate: float = 0.0  # the finger rate at the previous update
 
 
 class GraspedObjectDetector(LeafSystem):
@@ -72,16 +73,18 @@ class GraspedObjectDetector(LeafSystem):
         rx90.state ────→│                       │
                         └───────────────────────┘
 
-    Every ``period`` s it reads ``gripper.state`` (opening, rate). When the rate falls below
-    −``speed`` the first image is kept, ``gap`` updates later the second, and the hull of
+    Every ``period`` s it reads ``gripper.state`` (opening, rate). When the rate stays below
+    −``speed`` for two updates (a closing, not the fingers' rebound at their stop) the first
+    image is kept, ``gap`` updates later the second, and the hull of
     their difference is computed. The arm joints are noted at closing and at the next
-    opening (rate above +``speed``).
+    opening (rate above +``open_speed``: the release opens only a little, slowly).
     """
 
     def __init__(self, period: float = 0.1, offset: float = 0.05, gap: int = 2,
-                 speed: float = 0.01, threshold: float = 25.0):
+                 speed: float = 0.01, threshold: float = 25.0, open_speed: float = 0.003):
         super().__init__()
         self._gap, self._speed, self._threshold = gap, speed, threshold
+        self._open_speed = open_speed
         self.DeclareAbstractInputPort("grey_image", AbstractValue.Make(_EMPTY))
         self.DeclareVectorInputPort("gripper.state", 2)
         self.DeclareVectorInputPort("rx90.state", 12)
@@ -93,9 +96,9 @@ class GraspedObjectDetector(LeafSystem):
         old: GraspRecord = context.get_abstract_state(self._record).get_value()
         rate = float(self.get_input_port(1).Eval(context)[1])
         record = GraspRecord(list(old.images), list(old.times), old.hull, old.q_grasp,
-                             old.q_release, old.closing)
-        if rate < -self._speed and not record.closing:
-            record = GraspRecord(closing=True)
+                             old.q_release, old.closing, rate)
+        if rate < -self._speed and old.last_rate < -self._speed and not record.closing:
+            record = GraspRecord(closing=True, last_rate=rate)
             record.images = [self.get_input_port(0).Eval(context).copy()]
             record.times = [context.get_time()]
             record.q_grasp = self.get_input_port(2).Eval(context)[:6].copy()
@@ -105,33 +108,39 @@ class GraspedObjectDetector(LeafSystem):
                 record.times.append(context.get_time())
                 record.hull = gripper_hull(record.images[0], record.images[1],
                                            threshold=self._threshold)
-        if rate > self._speed and record.closing:
+        if rate > self._open_speed and record.closing and len(record.images) == 2:
             record.closing = False
             record.q_release = self.get_input_port(2).Eval(context)[:6].copy()
         state.get_mutable_abstract_state(self._record).set_value(record)
 
 
 def table_poses(
-    recognitions: list[Recognition], library: ModelLibrary, calibration: PlaneCalibration
+    recognitions: list[Recognition], library: ModelLibrary, calibration: PlaneCalibration,
+    heights: list[float] | None = None,
 ) -> list[PlanarPose | None]:
     """Table-frame pose of every accepted recognition (None for the others).
 
     The model's polygon is mapped onto the object in the image, both polygons go through the
     image → table homography, and the rotation between them is fitted (so the image's mirror
-    and perspective are handled by the calibration, not by assumptions).
+    and perspective are handled by the calibration, not by assumptions). ``heights`` (m,
+    one per recognition, default 0): how much higher than the calibrated plane an object's
+    top face lies (an object lying on another one), mapped with the height model.
     """
+    if heights is not None and len(heights) != len(recognitions):
+        raise ValueError(f"{len(heights)} heights for {len(recognitions)} recognitions")
     poses: list[PlanarPose | None] = []
-    for r in recognitions:
+    for k, r in enumerate(recognitions):
         if not r.accepted:
             poses.append(None)
             continue
+        h = 0.0 if heights is None else float(heights[k])
         model = library[r.model]
         model_table = calibration.image_to_table(model.boundary)
-        scene_table = calibration.image_to_table(r.model_to_image(model.boundary))
+        scene_table = calibration.image_to_table(r.model_to_image(model.boundary), h)
         model_centre = calibration.image_to_table(model.centroid[None, :])[0]
         theta, _ = rigid_transform_2d(model_table - model_centre, scene_table)
-        centre = calibration.image_to_table(np.asarray(r.centroid)[None, :])[0]
-        outline = calibration.image_to_table(r.object.boundary)
+        centre = calibration.image_to_table(np.asarray(r.centroid)[None, :], h)[0]
+        outline = calibration.image_to_table(r.object.boundary, h)
         x, y = outline[:, 0], outline[:, 1]
         area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
         length = float(np.linalg.norm(np.diff(np.vstack([outline, outline[:1]]), axis=0),

@@ -1,0 +1,54 @@
+"""GraspedObjectDetector on a scripted gripper signal (no rendering)."""
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from kiel_drake.systems.arrange import GraspedObjectDetector
+
+
+def _run(samples: list[tuple[float, float, float]], until: float):
+    """Feed (time, opening, rate) knots as gripper.state; arm joints = time in joint 0."""
+    times = np.array([s[0] for s in samples])
+    values = np.array([[s[1], s[2]] for s in samples]).T
+    builder = DiagramBuilder()
+    detector = builder.AddSystem(GraspedObjectDetector())
+    gripper = builder.AddSystem(TrajectorySource(
+        PiecewisePolynomial.ZeroOrderHold(times, values)))
+    clock = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(
+        [0.0, 100.0], np.vstack([[0.0, 100.0], np.zeros((11, 2))]))))
+    builder.Connect(gripper.get_output_port(), detector.GetInputPort("gripper.state"))
+    builder.Connect(clock.get_output_port(), detector.GetInputPort("rx90.state"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    image = np.zeros((64, 64), np.uint8)
+    detector.GetInputPort("grey_image").FixValue(detector.GetMyContextFromRoot(context), image)
+    Simulator(diagram, context).AdvanceTo(until)
+    return detector.GetOutputPort("grasp_record").Eval(detector.GetMyContextFromRoot(context))
+
+
+def test_grasp_and_slow_release_are_noted_and_a_rebound_is_not_a_new_grasp():
+    record = _run([
+        (0.0, 0.075, 0.0),
+        (1.0, 0.070, -0.05),   # closing for 0.8 s
+        (1.8, 0.030, 0.0),     # holding
+        (3.0, 0.031, 0.004),   # the release opens slowly (width + 10 mm in 1 s)
+        (3.5, 0.040, 0.0),
+        (4.0, 0.060, 0.1),     # opens fully once lifted ...
+        (4.3, 0.075, -0.02),   # ... and rebounds at the stop for one update
+        (4.4, 0.075, 0.0),
+        (9.0, 0.075, 0.0),
+    ], until=5.0)
+    assert len(record.images) == 2
+    assert 1.0 < record.times[0] < 1.3  # the closing was seen (two updates below -speed)
+    assert record.q_grasp is not None and 1.0 < record.q_grasp[0] < 1.3
+    assert record.q_release is not None and 3.0 < record.q_release[0] < 3.3
+    assert not record.closing
+
+
+def test_no_closing_no_record():
+    record = _run([(0.0, 0.075, 0.0), (0.5, 0.075, -0.02), (0.6, 0.075, 0.0),
+                   (9.0, 0.075, 0.0)], until=2.0)
+    assert record.images == [] and record.q_grasp is None
