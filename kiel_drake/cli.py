@@ -146,41 +146,50 @@ def _arrange_setup(args, out: Path):
     knowledge = Path(args.knowledge) if args.knowledge else out / "knowledge"
     setup = arrange.prepare(knowledge, reuse=not args.relearn,
                             log=lambda m: print(m, flush=True), demonstrate_always=True)
-    demo = setup.demonstration
-    hull_image = arrange.draw_scene(demo.before, arrange.recognise_image(demo.before,
-                                                                         setup.library),
-                                    demo.hull)
-    write_png(out / "arrange_demo_before.png", hull_image)
-    write_png(out / "arrange_demo_after.png",
-              arrange.draw_scene(demo.after, demo.recognitions_after))
-    if demo.closing_images:
-        import cv2
+    for name, demo in setup.demonstrations.items():
+        hull_image = arrange.draw_scene(demo.before, arrange.recognise_image(demo.before,
+                                                                             setup.library),
+                                        demo.hull)
+        write_png(out / f"arrange_demo_{name}_before.png", hull_image)
+        write_png(out / f"arrange_demo_{name}_after.png",
+                  arrange.draw_scene(demo.after, demo.recognitions_after))
+        if demo.closing_images:
+            import cv2
 
-        write_png(out / "arrange_demo_difference.png",
-                  cv2.absdiff(demo.closing_images[0], demo.closing_images[1]))
+            write_png(out / f"arrange_demo_{name}_difference.png",
+                      cv2.absdiff(demo.closing_images[0], demo.closing_images[1]))
     return setup
 
 
-def _arrange_trial(args, setup, seed: int, out: Path) -> dict:
+def _arrange_tasks(args) -> list[str]:
+    from kiel_drake.behaviors.arrange import TASKS
+
+    chosen = getattr(args, "relation", "both")
+    return list(TASKS) if chosen == "both" else [chosen.replace("-", "_")]
+
+
+def _arrange_trial(args, setup, seed: int, out: Path, task: str = "beside") -> dict:
     from kiel_drake.behaviors import arrange
 
-    objects = arrange.random_scene(seed, setup.demonstration.truth_relative)
+    demo = setup.demonstrations[task]
+    objects = arrange.random_scene(seed, demo.truth_relative, task=task)
     result = arrange.apply_relation(setup.library, setup.calibration, setup.relations, objects,
-                                    setup.demonstration.truth_relative, seed=seed,
-                                    meshcat=_meshcat(args))
+                                    demo.truth_relative, seed=seed, meshcat=_meshcat(args),
+                                    task=task, truth_z=demo.truth_z)
     recognitions = result.arrangement.recognitions if result.arrangement else []
     hull = result.grasp_record.hull.hull if (result.grasp_record and result.grasp_record.hull
                                              ) else None
-    write_png(out / f"arrange_seed{seed}_before.png",
+    write_png(out / f"arrange_{task}_seed{seed}_before.png",
               arrange.draw_scene(result.before, recognitions))
-    write_png(out / f"arrange_seed{seed}_after.png",
-              arrange.draw_scene(result.after, arrange.recognise_image(result.after,
-                                                                       setup.library), hull))
+    write_png(out / f"arrange_{task}_seed{seed}_after.png",
+              arrange.draw_scene(result.after, arrange.recognise_stacked_image(
+                  result.after, setup.library), hull))
     return {
-        "seed": seed, "success": result.ok, "picked": result.picked or "-",
+        "relation": task, "seed": seed, "success": result.ok, "picked": result.picked or "-",
         "distractor_picked": result.distractor_picked,
         "position_error_mm": result.position_error_mm,
         "rotation_error_deg": result.rotation_error_deg,
+        "height_error_mm": result.height_error_mm,
         "grasp_check": result.grasp_ok, "wall_s": result.wall_time, "message": result.message,
     }
 
@@ -189,11 +198,14 @@ def _arrange_summary(rows: list[dict]) -> dict:
     done = [r for r in rows if r["picked"] != "-"]
     pos = np.array([r["position_error_mm"] for r in done]) if done else np.array([np.nan])
     rot = np.array([r["rotation_error_deg"] for r in done]) if done else np.array([np.nan])
+    height = np.array([r["height_error_mm"] for r in done]) if done else np.array([np.nan])
     return {
+        "relation": rows[0]["relation"] if rows else "-",
         "trials": len(rows), "succeeded": sum(r["success"] for r in rows),
         "distractor_picked": sum(r["distractor_picked"] for r in rows),
         "pos_mean_mm": float(pos.mean()), "pos_max_mm": float(pos.max()),
         "rot_mean_deg": float(rot.mean()), "rot_max_deg": float(rot.max()),
+        "height_max_mm": float(height.max()),
         "target": ">=19/20, <=2 mm mean (<=4 max), <=1 deg mean, no distractor",
     }
 
@@ -202,15 +214,18 @@ def run_arrange(args) -> int:
     out = Path(args.out)
     setup = _arrange_setup(args, out)
     rows = []
-    for k in range(args.trials):
-        rows.append(_arrange_trial(args, setup, args.seed + k, out))
-        r = rows[-1]
-        print(f"  seed {r['seed']}: {r['message']}; relation restored to "
-              f"{r['position_error_mm']:.2f} mm, {r['rotation_error_deg']:.2f} deg", flush=True)
+    for task in _arrange_tasks(args):
+        for k in range(args.trials):
+            rows.append(_arrange_trial(args, setup, args.seed + k, out, task))
+            r = rows[-1]
+            print(f"  {task}, seed {r['seed']}: {r['message']}; relation restored to "
+                  f"{r['position_error_mm']:.2f} mm, {r['rotation_error_deg']:.2f} deg",
+                  flush=True)
     print_table([{k: v for k, v in r.items() if k != "message"} for r in rows],
                 title="\narrange: restored relation vs demonstrated (from ground truth)")
-    if len(rows) > 1:
-        print_table([_arrange_summary(rows)], title="\nsummary")
+    if args.trials > 1:
+        print_table([_arrange_summary([r for r in rows if r["relation"] == task])
+                     for task in _arrange_tasks(args)], title="\nsummary")
     print(f"images in {out}/")
     return 0 if all(r["success"] for r in rows) else 1
 
@@ -282,20 +297,23 @@ def run_demo_command(args) -> int:
 def evaluate_arrange(args) -> int:
     out = Path(args.out) / "evaluate_arrange"
     setup = _arrange_setup(args, out)
-    rows = []
-    for k in range(args.trials):
-        rows.append(_arrange_trial(args, setup, args.seed + k, out))
-        r = rows[-1]
-        print(f"  trial {k + 1}/{args.trials} (seed {r['seed']}): "
-              f"{'ok' if r['success'] else 'FAILED'}, {r['position_error_mm']:.2f} mm, "
-              f"{r['rotation_error_deg']:.2f} deg", flush=True)
-    print_table([{k: v for k, v in r.items() if k != "message"} for r in rows],
-                title="\nevaluate arrange: per trial")
-    summary = _arrange_summary(rows)
-    print_table([summary], title="\nsummary")
-    ok = (summary["succeeded"] >= int(np.ceil(0.95 * len(rows)))
-          and summary["distractor_picked"] == 0 and summary["pos_mean_mm"] <= 2.0
-          and summary["pos_max_mm"] <= 4.0 and summary["rot_mean_deg"] <= 1.0)
+    summaries, ok = [], True
+    for task in _arrange_tasks(args):
+        rows = []
+        for k in range(args.trials):
+            rows.append(_arrange_trial(args, setup, args.seed + k, out, task))
+            r = rows[-1]
+            print(f"  {task} trial {k + 1}/{args.trials} (seed {r['seed']}): "
+                  f"{'ok' if r['success'] else 'FAILED'}, {r['position_error_mm']:.2f} mm, "
+                  f"{r['rotation_error_deg']:.2f} deg", flush=True)
+        print_table([{k: v for k, v in r.items() if k != "message"} for r in rows],
+                    title=f"\nevaluate arrange ({task}): per trial")
+        summary = _arrange_summary(rows)
+        summaries.append(summary)
+        ok = ok and (summary["succeeded"] >= int(np.ceil(0.95 * len(rows)))
+                     and summary["distractor_picked"] == 0 and summary["pos_mean_mm"] <= 2.0
+                     and summary["pos_max_mm"] <= 4.0 and summary["rot_mean_deg"] <= 1.0)
+    print_table(summaries, title="\nsummary")
     return 0 if ok else 1
 
 
@@ -406,6 +424,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="arrange: folder of saved models/calibration (default OUT/knowledge)")
     run.add_argument("--relearn", action="store_true",
                      help="arrange: redo modelling and calibration even if saved")
+    run.add_argument("--relation", choices=["beside", "on-top", "both"], default="both",
+                     help="arrange: which demonstrated relation to restore (default both)")
     run.add_argument("--pick", default=None, help="pick-place: pick pose x,y,yaw")
     run.add_argument("--place", default=None, help="pick-place: place pose x,y,yaw")
     demo = sub.add_parser("demo", help="run every behaviour, write OUT/index.html")
@@ -422,6 +442,8 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--knowledge", default=None)
     evaluate.add_argument("--relearn", action="store_true")
     evaluate.add_argument("--meshcat", action="store_true")
+    evaluate.add_argument("--relation", choices=["beside", "on-top", "both"], default="both",
+                          help="arrange: beside (Fig. 4), on-top (z offset) or both")
     bench = sub.add_parser("bench", help="benchmark a stage and print the figures")
     bench.add_argument("name", help=f"one of: {', '.join(BENCHES)}")
     bench.add_argument("--seed", type=int, default=0)

@@ -248,7 +248,7 @@ def cli_run(out: Path, seed: int = 0, log=print, meshcat=None,
 
     out = Path(out)
     library, _ = build_models(names=["calibration_block"])
-    calibration = calibrate_from_snapshots(library)
+    calibration = calibrate_from_snapshots(library, height_model=False)
     log(f"plane calibration (block at 9 known positions): rms {calibration.rms_error_m*1e3:.2f}"
         " mm")
     rows = []
@@ -285,7 +285,7 @@ def cli_bench(seed: int = 0) -> list[dict]:
     from kiel_drake.benchmarks import snake as core
 
     library, _ = build_models(names=["calibration_block"])
-    calibration = calibrate_from_snapshots(library)
+    calibration = calibrate_from_snapshots(library, height_model=False)
     rows = []
     for name in SCENES:
         spec = scene(name)

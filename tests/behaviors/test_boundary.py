@@ -13,7 +13,7 @@ from kiel_drake.systems.boundary import BoundaryFollower
 @pytest.fixture(scope="module")
 def calibration():
     library, _ = build_models(names=["calibration_block"])
-    return calibrate_from_snapshots(library)
+    return calibrate_from_snapshots(library, height_model=False)
 
 
 def test_arch_snake_and_boundary_following(calibration):
