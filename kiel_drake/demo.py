@@ -90,11 +90,24 @@ def _demo_arrange(out: Path, meshcat) -> tuple[list[dict], list[str], bool]:
     write_png(out / "application_before.png", arrange.draw_scene(result.before, recognitions))
     write_png(out / "application_after.png", arrange.draw_scene(
         result.after, arrange.recognise_image(result.after, setup.library)))
+    # the relation with a z offset: the nut put on top of the half circle
+    top = setup.demonstrations["on_top"]
+    write_png(out / "demo_on_top_after.png",
+              arrange.draw_scene(top.after, top.recognitions_after))
+    objects = arrange.random_scene(0, top.truth_relative, task="on_top")
+    on_top = arrange.apply_relation(setup.library, setup.calibration, setup.relations, objects,
+                                    top.truth_relative, seed=0, task="on_top",
+                                    truth_z=top.truth_z)
+    write_png(out / "application_on_top_after.png", arrange.draw_scene(
+        on_top.after, arrange.recognise_stacked_image(on_top.after, setup.library)))
     cal = setup.calibration
     rows = [
         {"metric": "calibration residual (9 robot placements)",
          "measured": f"{cal.rms_error_m * 1000:.2f} mm rms ({cal.reprojection_error_px:.2f} px)",
          "report": "not given", "target": "-"},
+        {"metric": "height model (block stacked on 4 risers): residual",
+         "measured": f"{cal.height_rms_error_m * 1000:.2f} mm rms", "report": "-",
+         "target": "-"},
         {"metric": "relation restored: position",
          "measured": f"{result.position_error_mm:.2f} mm",
          "report": "'high precision' (Fig. 5)", "target": "<= 2 mm mean, <= 4 mm max"},
@@ -105,10 +118,16 @@ def _demo_arrange(out: Path, meshcat) -> tuple[list[dict], list[str], bool]:
          "measured": str(result.grasp_ok), "report": "yes (Fig. 3)", "target": "yes"},
         {"metric": "what the planner said", "measured": result.message, "report": "-",
          "target": "-"},
+        {"metric": "on top (z offset): relation restored, position / rotation / height",
+         "measured": f"{on_top.position_error_mm:.2f} mm / {on_top.rotation_error_deg:.2f} deg"
+                     f" / {on_top.height_error_mm:.2f} mm",
+         "report": "z 'allows that two objects are rearranged upon each other' (§1.6)",
+         "target": "<= 2 mm mean, <= 1 deg mean"},
     ]
     figures = ["demo_before.png", "demo_difference.png", "demo_after.png",
-               "application_before.png", "application_after.png"]
-    return rows, figures, result.ok
+               "application_before.png", "application_after.png", "demo_on_top_after.png",
+               "application_on_top_after.png"]
+    return rows, figures, result.ok and on_top.ok
 
 
 def _helper_behaviour(module: str) -> Callable:
