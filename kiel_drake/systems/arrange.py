@@ -32,7 +32,12 @@ from kiel_drake.robot.kinematics import UnreachablePoseError
 from kiel_drake.robot.motion import MotionPlan, plan_pick_and_place
 from kiel_drake.vision.grasped import GripperHull, grasped_object_index, gripper_hull
 from kiel_drake.vision.plane import PlaneCalibration, rigid_transform_2d
-from kiel_drake.vision.recognition import ModelLibrary, Recognition, object_distance
+from kiel_drake.vision.recognition import (
+    DEFAULT_THRESHOLD,
+    ModelLibrary,
+    Recognition,
+    object_distance,
+)
 
 __all__ = [
     "GraspedObjectDetector",
@@ -60,6 +65,7 @@ class GraspRecord:
     q_release: np.ndarray | None = None
     closing: bool = False
     last_rate: float = 0.0  # the finger rate at the previous update
+    opening: float | None = None  # finger opening at the latest update of this grasp (m)
 
 
 class GraspedObjectDetector(LeafSystem):
@@ -96,7 +102,7 @@ class GraspedObjectDetector(LeafSystem):
         old: GraspRecord = context.get_abstract_state(self._record).get_value()
         rate = float(self.get_input_port(1).Eval(context)[1])
         record = GraspRecord(list(old.images), list(old.times), old.hull, old.q_grasp,
-                             old.q_release, old.closing, rate)
+                             old.q_release, old.closing, rate, old.opening)
         if rate < -self._speed and old.last_rate < -self._speed and not record.closing:
             record = GraspRecord(closing=True, last_rate=rate)
             record.images = [self.get_input_port(0).Eval(context).copy()]
@@ -108,6 +114,8 @@ class GraspedObjectDetector(LeafSystem):
                 record.times.append(context.get_time())
                 record.hull = gripper_hull(record.images[0], record.images[1],
                                            threshold=self._threshold)
+        if record.closing:
+            record.opening = float(self.get_input_port(1).Eval(context)[0])
         if rate > self._open_speed and record.closing and len(record.images) == 2:
             record.closing = False
             record.q_release = self.get_input_port(2).Eval(context)[:6].copy()
@@ -177,12 +185,15 @@ class RelationPlanner(LeafSystem):
                        └─────────────────┘
 
     Candidate pairs of accepted objects are matched against the stored triples with
-    d_R (eq. 8–9) below ``threshold``; the best pair wins (ties: lower grasped index, then
+    d_R (eq. 8–9) below ``threshold`` — by default the recogniser's acceptance threshold on
+    d_O (chosen from data, :data:`~kiel_drake.vision.recognition.DEFAULT_THRESHOLD`): since
+    d_R is the larger of the two d_O, a pair matches when both its objects would be
+    recognised as the triple's models. The best pair wins (ties: lower grasped index, then
     lower target index — deterministic, and stated in the message).
     """
 
     def __init__(self, library: ModelLibrary, relations: RelationSet,
-                 calibration: PlaneCalibration, *, threshold: float = 0.2,
+                 calibration: PlaneCalibration, *, threshold: float = DEFAULT_THRESHOLD,
                  omega: float = 0.1, max_grasp_width: float = 0.07):
         super().__init__()
         self._library, self._relations, self._calibration = library, relations, calibration
@@ -268,13 +279,17 @@ class TaskSequencer(LeafSystem):
                         └───────────────┘
 
     The ``arrangement`` input is evaluated only once, at ``look_time``, with the arm at its
-    home pose out of the camera's view; nothing else in the loop sees the scene.
+    home pose out of the camera's view; nothing else in the loop sees the scene. The grasp
+    is checked with the gripper hull (§1.5); when the camera saw no gripper motion (the arm
+    reaching far hides the fingers), with the fingers' opening: it must be within
+    ``width_tolerance`` of the planned object's width (closing on nothing ends 10 mm below).
     """
 
     def __init__(self, q_home: np.ndarray, *, grasp_height: float, opening: float = 0.065,
                  look_time: float = 0.25, period: float = 0.1, offset: float = 0.07,
-                 speed: float = 1.0):
+                 speed: float = 1.0, width_tolerance: float = 0.004):
         super().__init__()
+        self._width_tolerance = width_tolerance
         self._q_home = np.asarray(q_home, dtype=float)
         self._grasp_height, self._opening = grasp_height, opening
         self._look_time, self._speed = look_time, speed
@@ -316,7 +331,8 @@ class TaskSequencer(LeafSystem):
                     new.message = f"{arrangement.message}; not reachable: {err}"
         elif s.phase == "execute":
             local = t - s.t0
-            if not s.grasp_checked and local >= s.plan.marks["closing"] + 0.6:
+            # after the closing (1 s) has ended on the object, before the lift (at 1.3 s)
+            if not s.grasp_checked and local >= s.plan.marks["closing"] + 1.2:
                 record: GraspRecord = self.get_input_port(1).Eval(context)
                 new.grasp_checked = True
                 index = None
@@ -324,11 +340,25 @@ class TaskSequencer(LeafSystem):
                     polygons = [r.object.polygon for r in s.arrangement.recognitions]
                     index = grasped_object_index(record.hull.hull, polygons,
                                                  record.images[0].shape)
-                new.grasp_ok = index == s.arrangement.grasped_index
-                if not new.grasp_ok:
-                    new.message += ("; grasped object not found in the gripper's range"
-                                    if index is None else
-                                    f"; the gripper holds object {index}, not the planned one")
+                if record.hull is not None and record.hull.found:
+                    new.grasp_ok = index == s.arrangement.grasped_index
+                    if not new.grasp_ok:
+                        new.message += ("; grasped object not found in the gripper's range"
+                                        if index is None else
+                                        f"; the gripper holds object {index}, not the planned "
+                                        "one")
+                else:
+                    # The arm, reaching far, hides the closing fingers from the camera: the
+                    # fingers' own opening tells whether they stopped on an object that wide.
+                    width = s.arrangement.grasp_width
+                    held = record.opening
+                    new.grasp_ok = held is not None and abs(held - width) < self._width_tolerance
+                    new.message += (
+                        "; the arm hid the closing gripper from the camera, "
+                        + (f"the finger opening {held * 1000:.1f} mm confirms the "
+                           f"{width * 1000:.1f} mm wide object" if new.grasp_ok else
+                           "and the fingers did not stop on an object of the planned width"
+                           + ("" if held is None else f" ({held * 1000:.1f} mm)")))
             if local >= s.plan.duration:
                 new.phase, new.done_time = "done", t
         state.get_mutable_abstract_state(self._status).set_value(new)

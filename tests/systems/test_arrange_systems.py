@@ -52,3 +52,33 @@ def test_no_closing_no_record():
     record = _run([(0.0, 0.075, 0.0), (0.5, 0.075, -0.02), (0.6, 0.075, 0.0),
                    (9.0, 0.075, 0.0)], until=2.0)
     assert record.images == [] and record.q_grasp is None
+
+
+def _sequencer_check(record):
+    from kiel_drake.robot.station import load_scenario
+    from kiel_drake.systems.arrange import Arrangement, TaskSequencer
+
+    q0 = np.asarray(load_scenario().q0)
+    sequencer = TaskSequencer(q0, grasp_height=0.013, opening=0.075)
+    context = sequencer.CreateDefaultContext()
+    arrangement = Arrangement(True, "restoring", pick=(0.6, 0.1, 0.0), place=(0.6, -0.1, 0.0),
+                              grasp_width=0.030, grasped_index=0)
+    sequencer.GetInputPort("arrangement").FixValue(context, arrangement)
+    sequencer.GetInputPort("grasp_record").FixValue(context, record)
+    simulator = Simulator(sequencer, context)
+    simulator.AdvanceTo(0.5)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    assert status.phase == "execute"
+    simulator.AdvanceTo(status.t0 + status.plan.marks["closing"] + 1.3)
+    return sequencer.GetOutputPort("status").Eval(context)
+
+
+def test_hidden_gripper_grasp_is_checked_by_the_finger_opening():
+    from kiel_drake.systems.arrange import GraspRecord
+
+    held = _sequencer_check(GraspRecord(closing=True, opening=0.0293))
+    assert held.grasp_checked and held.grasp_ok
+    assert "confirms the 30.0 mm wide object" in held.message
+    empty = _sequencer_check(GraspRecord(closing=True, opening=0.0201))  # closed on nothing
+    assert empty.grasp_checked and not empty.grasp_ok
+    assert "did not stop on an object of the planned width (20.1 mm)" in empty.message
