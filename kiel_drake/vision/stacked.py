@@ -8,7 +8,8 @@ be brighter than the lower object's: under the overhead light the side faces of 
 objects are seen as dark strips along their edges, so an upper object darker than its
 support could not be told from them (a premise of the scene, like the report's dark
 table). :func:`objects_on_top` finds it: the lower object's region,
-shrunk by ``margin_px`` so that its anti-aliased rim drops out, is cut out of the image,
+shrunk by ``margin_px`` (1 px: its anti-aliased rim is darker than its surface, so it cannot
+look like a brighter object), is cut out of the image,
 everything around it is set to the lower object's own (median) grey level, and the same
 segmentation (:func:`extract_objects`, the median grey level taken as "table") runs on that
 patch. The objects found are returned in image coordinates, like any other.
@@ -45,7 +46,7 @@ def _shifted(obj: FlatObject, offset: np.ndarray, whole: bool) -> FlatObject:
     return moved
 
 
-def objects_on_top(image: np.ndarray, base: FlatObject, *, margin_px: int = 2,
+def objects_on_top(image: np.ndarray, base: FlatObject, *, margin_px: int = 1,
                    min_area: float = 40.0, min_contrast: float = 20.0,
                    epsilon: float = 1.2) -> list[FlatObject]:
     """Objects lying on ``base`` (one of ``extract_objects(image)``), largest first.
