@@ -190,7 +190,8 @@ def _arrange_trial(args, setup, seed: int, out: Path, task: str = "beside") -> d
         "position_error_mm": result.position_error_mm,
         "rotation_error_deg": result.rotation_error_deg,
         "height_error_mm": result.height_error_mm,
-        "grasp_check": result.grasp_ok, "wall_s": result.wall_time, "message": result.message,
+        "grasp_check": result.grasp_ok, "checked_by": result.grasp_checked_by or "-",
+        "wall_s": result.wall_time, "message": result.message,
     }
 
 
@@ -206,6 +207,7 @@ def _arrange_summary(rows: list[dict]) -> dict:
         "pos_mean_mm": float(pos.mean()), "pos_max_mm": float(pos.max()),
         "rot_mean_deg": float(rot.mean()), "rot_max_deg": float(rot.max()),
         "height_max_mm": float(height.max()),
+        "checked_by_fingers": sum(r["checked_by"] == "fingers" for r in rows),
         "target": ">=19/20, <=2 mm mean (<=4 max), <=1 deg mean, no distractor",
     }
 

@@ -613,6 +613,7 @@ class ArrangeResult:
     grasp_record: object = None
     task: str = "beside"
     height_error_mm: float = float("nan")  # grasped above target vs demonstrated (on_top)
+    grasp_checked_by: str | None = None  # "hull" (camera) or "fingers" (the arm hid them)
 
 
 def apply_relation(library: ModelLibrary, calibration: PlaneCalibration, relations: RelationSet,
@@ -693,7 +694,8 @@ def apply_relation(library: ModelLibrary, calibration: PlaneCalibration, relatio
     record = detector.GetOutputPort("grasp_record").Eval(detector.GetMyContextFromRoot(context))
     return ArrangeResult(seed, ok, status.message, position_error, rotation_error, picked,
                          distractor_picked, status.grasp_ok, before, after, arrangement,
-                         context.get_time(), wall, record, task.name, height_error)
+                         context.get_time(), wall, record, task.name, height_error,
+                         status.grasp_checked_by)
 
 
 def _moved_objects(station, context, objects: list[SceneObject]) -> set[str]:

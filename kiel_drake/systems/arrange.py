@@ -264,6 +264,7 @@ class SequencerStatus:
     t0: float = 0.0
     grasp_checked: bool = False
     grasp_ok: bool | None = None
+    grasp_checked_by: str | None = None  # "hull" (the camera, §1.5) or "fingers" (opening)
     done_time: float | None = None
 
 
@@ -341,6 +342,7 @@ class TaskSequencer(LeafSystem):
                     index = grasped_object_index(record.hull.hull, polygons,
                                                  record.images[0].shape)
                 if record.hull is not None and record.hull.found:
+                    new.grasp_checked_by = "hull"
                     new.grasp_ok = index == s.arrangement.grasped_index
                     if not new.grasp_ok:
                         new.message += ("; grasped object not found in the gripper's range"
@@ -350,6 +352,7 @@ class TaskSequencer(LeafSystem):
                 else:
                     # The arm, reaching far, hides the closing fingers from the camera: the
                     # fingers' own opening tells whether they stopped on an object that wide.
+                    new.grasp_checked_by = "fingers"
                     width = s.arrangement.grasp_width
                     held = record.opening
                     new.grasp_ok = held is not None and abs(held - width) < self._width_tolerance

@@ -77,7 +77,7 @@ def test_hidden_gripper_grasp_is_checked_by_the_finger_opening():
     from kiel_drake.systems.arrange import GraspRecord
 
     held = _sequencer_check(GraspRecord(closing=True, opening=0.0293))
-    assert held.grasp_checked and held.grasp_ok
+    assert held.grasp_checked and held.grasp_ok and held.grasp_checked_by == "fingers"
     assert "confirms the 30.0 mm wide object" in held.message
     empty = _sequencer_check(GraspRecord(closing=True, opening=0.0201))  # closed on nothing
     assert empty.grasp_checked and not empty.grasp_ok
