@@ -144,6 +144,21 @@ def random_layout(rng: np.random.Generator) -> Layout:
     return Layout((gx, gy), left, right, start)
 
 
+#: Layouts with an obstacle (the bottle) close beside the straight line from the start to the
+#: pre-goal, which :func:`random_layout` never draws. Measured on 2026-12-14 (``run_episode``
+#: with seed 0), both fail: ``near`` (the bottle 13 cm from the start, 1.5 cm beside the
+#: line) collides, clearance -24 mm; ``far`` (14 cm from the start, 3.4 cm beside the line)
+#: keeps 19.5 mm clearance but is caught in a local minimum of the field (9 virtual
+#: repellers, path 2.3x the straight line, goal not reached in 30 s). Kept for whoever
+#: improves the field: reproduce with ``run_episode(prepare(folder), BLOCKED_LAYOUTS[k])``.
+BLOCKED_LAYOUTS = {
+    "near": Layout(goal=(0.86, -0.03), can_left=(0.80, 0.21), bottle=(0.65, 0.09),
+                   start=(0.56, 0.18, SHELF_Z + GRASP_HEIGHT)),
+    "far": Layout(goal=(0.87, 0.10), can_left=(0.80, -0.20), bottle=(0.71, 0.04),
+                  start=(0.56, 0.0, SHELF_Z + GRASP_HEIGHT)),
+}
+
+
 def fridge_scenario(layout: Layout) -> Scenario:
     """``fridge.yaml`` with the objects moved to ``layout`` and the arm at its start."""
     sc = load_scenario(default_scenario_path("fridge"))
