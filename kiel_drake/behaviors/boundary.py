@@ -32,12 +32,12 @@ from kiel_drake.behaviors.arrange import (
     build_models,
     calibrate_from_snapshots,
 )
-from kiel_drake.benchmarks.snake import convex_hull_polygon, hausdorff, mean_distance
 from kiel_drake.robot.kinematics import forward_kinematics
 from kiel_drake.robot.station import build_station, project_to_overhead_image
 from kiel_drake.systems.boundary import TIP_BELOW_TCP, BoundaryFollower
 from kiel_drake.systems.camera import GreyCamera, ImageRecorder
 from kiel_drake.systems.snake import Snake
+from kiel_drake.vision.metrics import convex_hull_polygon, hausdorff, mean_distance
 from kiel_drake.vision.plane import PlaneCalibration
 from kiel_drake.vision.snake import combined_snake, snake
 

@@ -18,16 +18,20 @@ import time
 from functools import cache
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RotationMatrix
 
 from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.robot.kinematics import (
     UnreachablePoseError,
-    forward_kinematics,
     inverse_kinematics,
-    joint_positions,
 )
-from kiel_drake.robot.motion import TCP_OFFSET
+from kiel_drake.robot.tool_point import (
+    R_WF_HORIZONTAL,
+    arm_segments,
+    flange_pose_for_tcp,
+    tcp_position,
+    tcp_positions,
+)
 
 __all__ = [
     "R_WF_APPROACH",
@@ -47,7 +51,7 @@ __all__ = [
 ]
 
 #: Flange rotation of the horizontal approach (tool axis = world +x).
-R_WF_APPROACH = RotationMatrix.MakeYRotation(np.pi / 2.0)
+R_WF_APPROACH = R_WF_HORIZONTAL
 #: Reference joint vector selecting the IK branch (elbow up, wrist flipped down).
 Q_REF = np.array([0.0, 0.4, 1.5, 0.0, -0.35, 0.0])
 #: The trained workspace of the tool centre point (box), metres.
@@ -57,31 +61,9 @@ WORKSPACE_HI = np.array([0.92, 0.22, 0.50])
 LINK_DIAMETERS = np.array([0.16, 0.12, 0.07, 0.12])
 
 
-def flange_pose_for_tcp(p_tcp: np.ndarray) -> RigidTransform:
-    """Flange pose X_WF of the horizontal approach putting the TCP at ``p_tcp``."""
-    p = np.asarray(p_tcp, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ValueError(f"p_tcp must be a finite 3-vector, got {np.shape(p_tcp)}")
-    return RigidTransform(R_WF_APPROACH, p - TCP_OFFSET * R_WF_APPROACH.matrix()[:, 2])
-
-
 def analytic_ik(p_tcp: np.ndarray, q_near: np.ndarray | None = None) -> np.ndarray:
     """Closed-form IK (nearest ``q_near``, default :data:`Q_REF`) of the approach pose."""
     return inverse_kinematics(flange_pose_for_tcp(p_tcp), Q_REF if q_near is None else q_near)[0]
-
-
-def tcp_position(q: np.ndarray) -> np.ndarray:
-    """TCP position p_WT of joint vector ``q`` (forward kinematics)."""
-    X = forward_kinematics(q)
-    return X.translation() + TCP_OFFSET * X.rotation().matrix()[:, 2]
-
-
-def tcp_positions(Q: np.ndarray) -> np.ndarray:
-    """TCP positions (N, 3) of joint vectors (N, 6)."""
-    Q = np.asarray(Q, dtype=float)
-    if Q.ndim != 2 or Q.shape[1] != 6:
-        raise ValueError(f"Q must have shape (N, 6), got {Q.shape}")
-    return np.array([tcp_position(q) for q in Q])
 
 
 def ik_samples(n: int, seed: int = 0, *, shrink: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -102,14 +84,6 @@ def train_ik(n_samples: int = 12000, seed: int = 0) -> IKMixture:
     """Train the §4.4 mixture (Z slices of RBF networks) on the RX90's analytic kinematics."""
     P, Q = ik_samples(n_samples, seed)
     return IKMixture.fit(P, Q, n_slices=16, n_centres=60, seed=seed)
-
-
-def arm_segments(q: np.ndarray) -> np.ndarray:
-    """Link segments (4, 2, 3) for the occupied space V_m (Fig. 28): shoulder→elbow,
-    elbow→wrist, wrist→flange, flange→finger tips."""
-    J = joint_positions(q)
-    tip = tcp_position(q)
-    return np.array([[J[1], J[2]], [J[2], J[3]], [J[3], J[4]], [J[4], tip]])
 
 
 @cache

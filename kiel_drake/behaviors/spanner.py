@@ -48,7 +48,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
 from kiel_drake.planning.trajectory import TrajectoryStructure
 from kiel_drake.robot.kinematics import forward_kinematics, inverse_kinematics
-from kiel_drake.robot.motion import MotionPlan, flange_from_tcp, tcp_pose_down
+from kiel_drake.robot.motion import MotionPlan
 from kiel_drake.robot.station import (
     Scenario,
     build_station,
@@ -56,6 +56,7 @@ from kiel_drake.robot.station import (
     load_scenario,
     station_plant,
 )
+from kiel_drake.robot.tool_point import flange_from_tcp, tcp_pose_down
 from kiel_drake.systems.camera import GreyCamera, rgba_to_grey
 from kiel_drake.systems.stereo import GripperTracker, StereoReconstructor
 from kiel_drake.systems.trajectory import ArmCommander, TrajectoryAttractor

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from kiel_drake.vision.metrics import convex_hull_polygon, hausdorff, mean_distance
 from kiel_drake.vision.snake import (
     combined_snake,
     initial_points_around,
@@ -41,9 +42,6 @@ __all__ = [
     "arch_polygon",
     "arch_scene",
     "assembly_scene",
-    "convex_hull_polygon",
-    "mean_distance",
-    "hausdorff",
     "run",
     "run_on_image",
     "print_rows",
@@ -203,13 +201,6 @@ def _disc(center: tuple[float, float], radius: float, n: int = 96) -> np.ndarray
     return np.column_stack([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a)])
 
 
-def convex_hull_polygon(polygons: Sequence[np.ndarray]) -> np.ndarray:
-    """Exact convex hull of the union of polygons, (K, 2) float (u, v)."""
-    allp = np.vstack(polygons).astype(np.float32)
-    hull = cv2.convexHull(allp.reshape(-1, 1, 2)).reshape(-1, 2)
-    return hull.astype(float)
-
-
 def assembly_scene(
     margin: float = 40.0,
     fluctuation: float = 5.0,
@@ -228,33 +219,6 @@ def assembly_scene(
 
 
 # ------------------------------------------------------------------------ metrics
-
-
-def _point_polyline_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Distance of each point to the closed polyline ``polygon``."""
-    p = np.asarray(points, float)[:, None, :]
-    a = np.asarray(polygon, float)
-    b = np.roll(a, -1, axis=0)
-    ab = b - a
-    t = np.einsum("kij,ij->ki", p - a[None], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
-    t = np.clip(t, 0.0, 1.0)
-    proj = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(p - proj, axis=2).min(axis=1)
-
-
-def mean_distance(points: np.ndarray, truth: np.ndarray) -> float:
-    """Mean distance of snake points to the true boundary polyline, px."""
-    return float(_point_polyline_distance(points, truth).mean())
-
-
-def hausdorff(polygon: np.ndarray, truth: np.ndarray, step: float = 0.25) -> float:
-    """Symmetric Hausdorff distance between two closed polygons, both sampled every
-    ``step`` px and each sample measured to the other polyline exactly, px."""
-    a = resample_closed(polygon, step)
-    b = resample_closed(truth, step)
-    return float(
-        max(_point_polyline_distance(a, truth).max(), _point_polyline_distance(b, polygon).max())
-    )
 
 
 # ---------------------------------------------------------------------- runners

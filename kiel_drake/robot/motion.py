@@ -19,37 +19,15 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
 from kiel_drake.robot.kinematics import V_LIMIT, forward_kinematics, inverse_kinematics
+from kiel_drake.robot.tool_point import flange_from_tcp, tcp_from_flange, tcp_pose_down
 
 __all__ = [
-    "TCP_OFFSET",
-    "tcp_pose_down",
-    "flange_from_tcp",
-    "tcp_from_flange",
     "MotionPlan",
     "plan_pick_and_place",
     "yaw_of",
 ]
 
-#: Distance of the tool centre point from the flange along F's z axis (gripper.urdf "tcp").
-TCP_OFFSET = 0.09
-_X_FT = RigidTransform([0.0, 0.0, TCP_OFFSET])
 _SAMPLE_DT = 0.05
-
-
-def tcp_pose_down(x: float, y: float, z: float, yaw: float) -> RigidTransform:
-    """TCP pose pointing straight down (tool z = −world z), rotated by ``yaw`` about vertical."""
-    rotation = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(np.pi)
-    return RigidTransform(rotation, [x, y, z])
-
-
-def flange_from_tcp(X_BT: RigidTransform) -> RigidTransform:
-    """Flange pose X_BF that puts the TCP at X_BT."""
-    return X_BT @ _X_FT.inverse()
-
-
-def tcp_from_flange(X_BF: RigidTransform) -> RigidTransform:
-    """TCP pose X_BT of a flange pose X_BF."""
-    return X_BF @ _X_FT
 
 
 def _min_jerk(tau: np.ndarray) -> np.ndarray:

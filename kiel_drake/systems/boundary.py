@@ -20,7 +20,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from kiel_drake.robot.kinematics import UnreachablePoseError
-from kiel_drake.robot.motion import MotionPlan, tcp_pose_down
+from kiel_drake.robot.motion import MotionPlan
+from kiel_drake.robot.tool_point import tcp_pose_down
 from kiel_drake.vision.plane import PlaneCalibration
 from kiel_drake.vision.snake import resample_closed
 

@@ -18,8 +18,8 @@ from kiel_drake.vision.snake import (
     CombinedSnakeStepper,
     SnakeResult,
     SnakeStepper,
-    _check_points,
-    _dedupe_closed,
+    check_points,
+    dedupe_closed,
 )
 
 __all__ = ["Snake", "SnakeState"]
@@ -115,7 +115,7 @@ class Snake(LeafSystem):
         **snake_kwargs,
     ) -> None:
         super().__init__()
-        self._initial = _check_points(initial_points, None, "initial_points").copy()
+        self._initial = check_points(initial_points, None, "initial_points").copy()
         if rule not in _RULES:
             raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
         if (
@@ -209,7 +209,7 @@ class Snake(LeafSystem):
         if holder.result is not None:
             points = holder.result.points if holder.result.found else np.zeros((0, 2))
         elif holder.stepper is not None:
-            points = _dedupe_closed(holder.stepper.points.astype(float))
+            points = dedupe_closed(holder.stepper.points.astype(float))
         else:
             points = self._initial
         output.set_value(np.array(points, dtype=float))

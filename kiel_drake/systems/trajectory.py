@@ -30,7 +30,7 @@ from kiel_drake.planning.trajectory import (
     orientation_direction,
 )
 from kiel_drake.robot.kinematics import UnreachablePoseError, inverse_kinematics
-from kiel_drake.robot.motion import flange_from_tcp
+from kiel_drake.robot.tool_point import flange_from_tcp
 
 __all__ = ["AttractorStatus", "TrajectoryAttractor", "ArmCommander", "tcp_for_reference"]
 

@@ -99,6 +99,8 @@ __all__ = [
     "combined_snake",
     "initial_points_around",
     "initial_points_border",
+    "check_points",
+    "dedupe_closed",
     "resample_closed",
     "refine_subpixel",
     "polygon_length",
@@ -149,7 +151,9 @@ def _check_image(image: object) -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
-def _check_points(points: object, shape: tuple[int, int] | None, name: str) -> np.ndarray:
+def check_points(points: object, shape: tuple[int, int] | None, name: str) -> np.ndarray:
+    """``points`` as a finite (N >= 3, 2) float array of (u, v) rows, inside ``shape`` (rows,
+    columns) when given; ``ValueError`` naming ``name`` otherwise."""
     try:
         pts = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -293,7 +297,7 @@ def triangle_areas(points: np.ndarray) -> np.ndarray:
     return 0.5 * (v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0])
 
 
-def _dedupe_closed(pts: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+def dedupe_closed(pts: np.ndarray, eps: float = 1e-9) -> np.ndarray:
     """Remove consecutive (cyclic) duplicate points."""
     if len(pts) == 0:
         return pts
@@ -322,7 +326,7 @@ def resample_closed(points: np.ndarray, spacing: float) -> np.ndarray:
         degenerate).
     """
     spacing = _check_number(spacing, "spacing")
-    pts = _dedupe_closed(_as_polygon(points))
+    pts = dedupe_closed(_as_polygon(points))
     if len(pts) < 2:
         return pts.copy()
     closed = np.vstack([pts, pts[:1]])
@@ -555,7 +559,7 @@ class SnakeStepper:
         max_iterations: int | None = None,
     ) -> None:
         self.image = _check_image(image)
-        pts = _check_points(initial_points, self.image.shape, "initial_points")
+        pts = check_points(initial_points, self.image.shape, "initial_points")
         if rule not in _RULES:
             raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
         if jump not in _JUMPS:
@@ -948,7 +952,7 @@ class SnakeStepper:
         """
         min_area = _check_number(min_area, "min_area", inclusive=True)
         pix = self.points.astype(float)
-        distinct = _dedupe_closed(pix)
+        distinct = dedupe_closed(pix)
         if self.rule == "length" and len(distinct) > 3:
             distinct = self._prune_floating(distinct.astype(np.int64)).astype(float)
         area = abs(polygon_signed_area(distinct)) if len(distinct) >= 3 else 0.0
@@ -1235,7 +1239,7 @@ class CombinedSnakeStepper:
         max_iterations: int | None = None,
     ) -> None:
         img = _check_image(image)
-        pts = _check_points(initial_points, img.shape, "initial_points")
+        pts = check_points(initial_points, img.shape, "initial_points")
         self.spacing = _check_number(spacing, "spacing")
         self.area_max_distance = _check_number(
             area_max_distance, "area_max_distance", allow_none=True, minimum=1.5, inclusive=True
@@ -1312,7 +1316,7 @@ class CombinedSnakeStepper:
             self._failed = r1
             return
         filled = _snap_to_background(self.length_stepper, resample_closed(r1.points, self.spacing))
-        filled = _dedupe_closed(filled)
+        filled = dedupe_closed(filled)
         if len(filled) < 3:
             filled = r1.points
         self.area_stepper = SnakeStepper(
@@ -1442,7 +1446,7 @@ def snake(
         Final points, iterations, energy history, converged and found flags.
     """
     img = _check_image(image)
-    pts = _check_points(initial_points, img.shape, "initial_points")
+    pts = check_points(initial_points, img.shape, "initial_points")
     spacing = _check_number(spacing, "spacing")
     _check_callback(callback)
     if resample:

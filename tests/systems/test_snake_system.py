@@ -9,8 +9,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
-from kiel_drake.benchmarks.snake import arch_scene, draw_polygons, mean_distance
+from kiel_drake.benchmarks.snake import arch_scene, draw_polygons
 from kiel_drake.systems.snake import Snake
+from kiel_drake.vision.metrics import mean_distance
 from kiel_drake.vision.snake import combined_snake, initial_points_border, polygon_length
 
 

@@ -14,7 +14,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from kiel_drake.planning.trajectory import TrajectoryStructure
 from kiel_drake.robot.kinematics import forward_kinematics
-from kiel_drake.robot.motion import tcp_from_flange, tcp_pose_down
+from kiel_drake.robot.tool_point import tcp_from_flange, tcp_pose_down
 from kiel_drake.systems.trajectory import ArmCommander, TrajectoryAttractor, tcp_for_reference
 
 
