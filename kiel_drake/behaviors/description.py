@@ -43,6 +43,7 @@ __all__ = [
     "Behaviour",
     "measurements",
     "format_value",
+    "format_table",
 ]
 
 Value = float | int | bool | str
@@ -57,6 +58,43 @@ def format_value(value: Any) -> str:
             return "nan"
         return f"{value:.3f}" if abs(value) < 1e4 else f"{value:.3g}"
     return str(value)
+
+
+def format_table(rows: Sequence[Mapping[str, Any]], width: int = 110) -> str:
+    """Rows as an aligned text table (columns from all rows' keys, in order of appearance).
+
+    A table wider than ``width`` characters is split into several narrower ones, each
+    repeating the first column, so that every line fits a terminal.
+    """
+    if not rows:
+        return "  (no rows)"
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    cells = {c: [format_value(r.get(c, "")) for r in rows] for c in columns}
+    widths = {c: max(len(c), *(len(v) for v in cells[c])) for c in columns}
+    text = {c: any(isinstance(r.get(c), str) for r in rows) for c in columns}
+
+    def cell(c: str, v: str) -> str:
+        return v.ljust(widths[c]) if text[c] else v.rjust(widths[c])
+
+    blocks: list[list[str]] = []
+    first, rest = columns[0], columns[1:]
+    block: list[str] = [first]
+    for c in rest:
+        if sum(widths[k] + 2 for k in block) + widths[c] > width and len(block) > 1:
+            blocks.append(block)
+            block = [first]
+        block.append(c)
+    blocks.append(block)
+    lines: list[str] = []
+    for k, cols in enumerate(blocks):
+        if k:
+            lines.append("")
+        lines.append("  ".join(cell(c, c) for c in cols).rstrip())
+        for i in range(len(rows)):
+            lines.append("  ".join(cell(c, cells[c][i]) for c in cols).rstrip())
+    return "\n".join(lines)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,10 +136,14 @@ class Target:
     def text(self, unit: str = "") -> str:
         """The target as people write it: ``<= 2 mm``, ``within 88..92 deg``."""
         unit = f" {unit}" if unit else ""
+
+        def short(v: Any) -> str:
+            return f"{v:g}" if isinstance(v, float) else str(v)
+
         if self.op == "within":
             low, high = self.bound  # type: ignore[misc]
-            return f"{format_value(low)}..{format_value(high)}{unit}"
-        return f"{self.op} {format_value(self.bound)}{unit}"
+            return f"{short(low)}..{short(high)}{unit}"
+        return f"{self.op} {short(self.bound)}{unit}"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -237,6 +279,8 @@ class Behaviour:
     evaluation: Evaluation | None = None
     bench: Callable[..., list[dict[str, Any]]] | None = None
     bench_summary: str = ""
+    #: Optional packages the bench needs (installed by the ``bench`` extra).
+    bench_requires: tuple[str, ...] = ()
 
     @property
     def key(self) -> str:

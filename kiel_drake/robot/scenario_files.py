@@ -211,7 +211,7 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
 
 
 def _hint_of(obj: Any, name: str) -> Any:
-    if not dataclasses.is_dataclass(obj):
+    if not _is_record(type(obj)):
         return Any
     return _hints(type(obj)).get(name, Any)
 
@@ -237,14 +237,14 @@ def apply_override(scenario: T, text: str) -> T:
             hint = args[0] if args else Any
             node = node[step]
         else:
-            if not dataclasses.is_dataclass(node) or not hasattr(node, step):
-                known = ", ".join(_hints(type(node))) if dataclasses.is_dataclass(node) else ""
+            if not _is_record(type(node)) or step not in _hints(type(node)):
+                known = ", ".join(_hints(type(node))) if _is_record(type(node)) else ""
                 raise ScenarioError(f"{where}: field '{shown}' is unknown"
                                     + (f" (known here: {known})" if known else ""))
             hint = _hint_of(node, step)
             node = getattr(node, step)
     last = path[-1]
-    if dataclasses.is_dataclass(node) and isinstance(value, dict):
+    if _is_record(type(node)) and isinstance(value, dict):
         text_value = yaml.safe_dump(value, default_flow_style=False)
         _check(value, type(node), where, "")
         try:
