@@ -15,6 +15,7 @@ whose figures miss a target exits with 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -150,26 +151,46 @@ def command_run(args) -> int:
 
 
 def command_evaluate(args) -> int:
-    from kiel_drake.behaviors.registry import get
+    from kiel_drake.behaviors.registry import BEHAVIOURS, get
     from kiel_drake.evaluation import evaluate
 
     behaviour = get(args.behaviour)
     if behaviour.evaluation is None:
-        from kiel_drake.behaviors.registry import BEHAVIOURS
-
         known = ", ".join(b.name for b in BEHAVIOURS if b.evaluation is not None)
         raise CommandError(f"behaviour '{behaviour.name}' has no evaluation (evaluations: "
                            f"{known})")
+    if args.resume and not args.results:
+        raise CommandError("--resume needs --results FILE (the file to continue)")
+    if args.ray and args.workers is not None:
+        raise CommandError("give either --workers (a local Ray) or --ray (a cluster), not both")
     options = _chosen_options(args, behaviour, "evaluate")
     scenario = _load_scenario(behaviour, args)
     out = _check_out(args.out) / f"evaluate_{behaviour.key}"
     trials = args.trials or behaviour.evaluation.default_trials
     seeds = list(range(args.seed, args.seed + trials))
-    result = evaluate(behaviour, scenario=scenario, out=out, seeds=seeds, log=_log, **options)
-    _print_table(result.rows, title=f"\nevaluate {behaviour.name}: per trial")
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    if args.ray:
+        from kiel_drake.evaluation.distributed import check_ray_address
+
+        check_ray_address(args.ray)
+    result = evaluate(behaviour, scenario=scenario, out=out, seeds=seeds, workers=workers,
+                      ray_address=args.ray, results_path=Path(args.results) if args.results
+                      else None, resume=args.resume, log=_log, options=options)
+    rows = result.rows
+    if len(rows) > 40:
+        failed = [r for r in rows if not r.get("success")]
+        _print_table(failed, title=f"\nevaluate {behaviour.name}: the {len(failed)} failed "
+                     f"trials of {len(rows)} (all rows: {result.results_path})")
+    else:
+        _print_table(rows, title=f"\nevaluate {behaviour.name}: per trial")
+    _print_table(result.statistics, title="\nerrors")
+    s = result.summary
     _print_table([m.row(report_column=False) for m in result.measurements],
-                 title=f"\nevaluate {behaviour.name}: summary over {len(result.rows)} trials "
-                 f"({result.wall_time:.0f} s)")
+                 title=f"\nevaluate {behaviour.name}: summary over {len(rows)} trials, "
+                 f"success {s['succeeded']}/{s['trials']} (95 % Wilson "
+                 f"{s['wilson_low']:.2f}..{s['wilson_high']:.2f}); {result.wall_time:.0f} s "
+                 f"with {'ray ' + args.ray if args.ray else str(workers) + ' worker(s)'}")
+    print(f"results in {result.results_path}; figures in {out}/")
     return 0 if result.ok else 1
 
 
@@ -237,6 +258,16 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=_seed, default=100, help="first seed (default 100)")
     evaluate.add_argument("--trials", type=_positive_int("--trials"), default=None,
                           help="number of trials (default: the behaviour's, usually 20)")
+    evaluate.add_argument("--workers", type=_positive_int("--workers"), default=None,
+                          help="trials in parallel on a local Ray with K workers (default: "
+                          "the machine's cores; 1 runs in this process without Ray)")
+    evaluate.add_argument("--ray", default=None, metavar="ADDRESS",
+                          help="join a running Ray cluster (HOST:PORT of `ray start --head`)")
+    evaluate.add_argument("--results", default=None, metavar="FILE",
+                          help="results table (.csv or .parquet; default OUT/evaluate_NAME/"
+                          "results.csv)")
+    evaluate.add_argument("--resume", action="store_true",
+                          help="continue --results FILE, skipping the seeds already in it")
 
     demo = sub.add_parser("demo", help="run every behaviour, write OUT/index.html")
     demo.add_argument("--out", default="kiel_out", help="output folder (default ./kiel_out)")

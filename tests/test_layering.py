@@ -3,7 +3,7 @@
 Every ``import`` in every module of ``kiel_drake`` (at module level or inside a function)
 is read with :mod:`ast`. The layers, top to bottom::
 
-    cli → demo → evaluation → benchmarks → behaviors → systems → robot
+    cli → demo → benchmarks → evaluation → behaviors → systems → robot
         → vision / learning / planning → store → io
 
 A module may import its own layer or a lower one, never a higher one; the import graph
@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1] / "kiel_drake"
 LAYERS = {
     "kiel_drake.cli": 10,
     "kiel_drake.demo": 9,
-    "kiel_drake.evaluation": 8,
-    "kiel_drake.benchmarks": 7,
+    "kiel_drake.benchmarks": 8,
+    "kiel_drake.evaluation": 7,
     "kiel_drake.behaviors": 6,
     "kiel_drake.systems": 5,
     "kiel_drake.robot": 4,

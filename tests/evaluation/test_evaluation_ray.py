@@ -1,0 +1,136 @@
+"""Evaluation on Ray: a local Ray (``--workers 2``), a real head started with ``ray start``
+on localhost (``--ray 127.0.0.1:PORT``), determinism, a worker dying mid-trial, bad input."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+import fake_behaviour as fake
+import pytest
+import ray
+import ray.cloudpickle
+
+from kiel_drake.evaluation import TIMING_COLUMNS, evaluate
+from kiel_drake.evaluation.distributed import RayError, check_ray_address
+
+ray.cloudpickle.register_pickle_by_value(fake)  # the workers cannot import the test module
+
+
+def _comparable(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def crash_dir(tmp_path, monkeypatch):
+    folder = tmp_path / "crashes"
+    folder.mkdir()
+    monkeypatch.setattr(fake, "CRASH_DIR", folder)
+    return folder
+
+
+def test_local_ray_gives_the_rows_of_one_worker_and_retries_a_dead_worker(tmp_path, crash_dir):
+    seeds = [10, 11, 12, 13, 14, 15, 66]
+    (crash_dir / "crashed_13").touch()  # in this process seed 13 must not crash
+    serial = evaluate(fake.BEHAVIOUR, scenario=None, out=tmp_path / "one", seeds=seeds[:-1],
+                      workers=1, progress=False, log=lambda m: None)
+    (crash_dir / "crashed_13").unlink()  # let seed 13 crash its worker once on Ray
+    parallel = evaluate(fake.BEHAVIOUR, scenario=None, out=tmp_path / "two", seeds=seeds,
+                        workers=2, progress=False, log=lambda m: None)
+    assert not ray.is_initialized()  # the evaluation stopped the Ray it started
+    by_seed = {r["seed"]: r for r in parallel.rows}
+    assert (crash_dir / "crashed_13").exists() and by_seed[13].get("retried") is True
+    assert by_seed[13]["success"] in (True, False) and "error_mm" in by_seed[13]
+    assert by_seed[66]["success"] is False and "died twice" in by_seed[66]["reason"]
+    assert _comparable([by_seed[s] for s in seeds[:-1]]) == _comparable(serial.rows)
+    workers = {r["worker"] for r in parallel.rows if r["seed"] != 66}
+    assert len(workers) >= 2 and all(":" in w for w in workers)
+
+
+def test_unreachable_cluster_is_one_line_within_30_s():
+    start = time.perf_counter()
+    with pytest.raises(RayError, match="cannot reach"):
+        check_ray_address(f"127.0.0.1:{_free_port()}")
+    with pytest.raises(RayError, match="HOST:PORT"):
+        check_ray_address("nonsense")
+    proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "evaluate", "pick-place",
+                           "--ray", f"127.0.0.1:{_free_port()}", "--trials", "1"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "cannot reach" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert time.perf_counter() - start < 30
+
+
+RAY = shutil.which("ray")
+
+
+@pytest.fixture
+def ray_head():
+    """A Ray head on 127.0.0.1 (`ray start --head --block` in its own process group, in a
+    short temporary folder: Ray's socket paths must stay under 107 characters); stopped by
+    killing that process group, so no other Ray on the machine is touched."""
+    port = _free_port()
+    temp = tempfile.mkdtemp(prefix="kr", dir="/tmp")
+    env = {**os.environ, "RAY_ADDRESS": ""}
+    head = subprocess.Popen(
+        [RAY, "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
+         "--node-ip-address=127.0.0.1", "--include-dashboard=false", f"--temp-dir={temp}",
+         "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        env=env, start_new_session=True)
+    try:
+        deadline = time.time() + 90
+        while True:
+            try:
+                check_ray_address(f"127.0.0.1:{port}", timeout=1.0)
+                break
+            except RayError:
+                if time.time() > deadline or head.poll() is not None:
+                    raise RuntimeError("the Ray head did not start") from None
+                time.sleep(0.5)
+        time.sleep(2.0)  # the raylet registers after the GCS port opens
+        yield f"127.0.0.1:{port}"
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=8)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+@pytest.mark.skipif(RAY is None, reason="the ray command is not installed")
+def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head):
+    """`kiel-drake evaluate --ray 127.0.0.1:PORT` joins a head started with `ray start`."""
+    env = {**os.environ, "RAY_ADDRESS": ""}
+    small = ["--set", "station.cameras[0].width=64", "--set", "station.cameras[0].height=64",
+             "--set", "station.cameras[0].focal.x=117.5", "--set",
+             "station.cameras[0].focal.y=117.5"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "kiel_drake.cli", "evaluate", "pick-place", "--ray", ray_head,
+         "--trials", "2", "--seed", "3", "--out", str(tmp_path / "a"), *small],
+        capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    from kiel_drake.evaluation.results import read_results
+
+    _, rows = read_results(tmp_path / "a" / "evaluate_pick_place" / "results.csv")
+    assert sorted(r["seed"] for r in rows) == [3, 4]
+    assert all(r["success"] and r["worker"] != "local" for r in rows)
+    local = subprocess.run(
+        [sys.executable, "-m", "kiel_drake.cli", "evaluate", "pick-place", "--workers", "1",
+         "--trials", "2", "--seed", "3", "--out", str(tmp_path / "b"), *small],
+        capture_output=True, text=True, timeout=600)
+    assert local.returncode == 0, local.stderr[-2000:]
+    _, reference = read_results(tmp_path / "b" / "evaluate_pick_place" / "results.csv")
+    assert _comparable(sorted(rows, key=lambda r: r["seed"])) == _comparable(reference)
