@@ -34,7 +34,8 @@ from pydrake.common.yaml import yaml_load_typed
 
 from kiel_drake.robot.station import ScenarioError
 
-__all__ = ["load_layered", "read_scenario_text", "apply_override", "parse_override"]
+__all__ = ["load_layered", "read_scenario_text", "apply_override", "parse_override",
+           "validate_tree"]
 
 T = TypeVar("T")
 
@@ -282,7 +283,32 @@ def load_layered(schema: type[T], *, defaults: T, files: Sequence[str | Path] = 
     for text in overrides:
         scenario = apply_override(scenario, text)
         where = f"{where} with --set {', '.join(overrides)}"
+    where = str(files[-1]) if files else "scenario"
+    if overrides:
+        where += f" (with --set {', '.join(overrides)})"
+    validate_tree(scenario, where)
+    return scenario
+
+
+def validate_tree(scenario: Any, where: str) -> None:
+    """Call ``validate(where, prefix=...)`` on every nested record of ``scenario`` that has
+    one (depth first, e.g. the station inside a behaviour's scenario), then the scenario's
+    own ``validate(where)``."""
+
+    def visit(node: Any, path: str) -> None:
+        if isinstance(node, list):
+            for k, item in enumerate(node):
+                visit(item, f"{path}[{k}]")
+            return
+        if not dataclasses.is_dataclass(node):
+            return
+        for f in dataclasses.fields(node):
+            visit(getattr(node, f.name), f"{path}.{f.name}" if path else f.name)
+        validate = getattr(node, "validate", None)
+        if path and callable(validate):
+            validate(where, prefix=f"{path}.")
+
+    visit(scenario, "")
     validate = getattr(scenario, "validate", None)
     if callable(validate):
-        validate(str(files[-1]) if files else "scenario")
-    return scenario
+        validate(where)

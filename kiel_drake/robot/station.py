@@ -134,6 +134,51 @@ class Scenario:
     gripper_opening0: float = 0.06
     objects: list[SceneObject] = field(default_factory=list)
 
+    def validate(self, where: str, prefix: str = "") -> None:
+        """Refuse values the station cannot be built from (:class:`ScenarioError` naming
+        the field), before anything is simulated. ``prefix`` is this scenario's own field
+        path inside a behaviour's scenario (e.g. ``"station."``)."""
+        from kiel_drake.robot.kinematics import Q_LOWER, Q_UPPER
+        from kiel_drake.robot.scenario_checks import (
+            check_camera,
+            check_number,
+            check_vector,
+            fail,
+        )
+
+        if not self.directives:
+            fail(where, f"{prefix}directives", "no model directives")
+        check_number(self.time_step, where, f"{prefix}time_step", low=0.0, high=0.01,
+                     low_open=True)
+        check_number(self.table_height, where, f"{prefix}table_height", low=-1.0, high=1.0)
+        q0 = check_vector(self.q0, where, f"{prefix}q0", 6)
+        outside = [k for k in range(6) if not Q_LOWER[k] <= q0[k] <= Q_UPPER[k]]
+        if outside:
+            fail(where, f"{prefix}q0", f"joint {outside[0] + 1} at {q0[outside[0]]:.3f} rad is "
+                 "outside the RX90's joint limits")
+        check_number(self.gripper_opening0, where, f"{prefix}gripper_opening0", low=0.0,
+                     high=GRIPPER_MAX_OPENING)
+        names = [c.name for c in self.cameras]
+        if len(set(names)) != len(names):
+            fail(where, f"{prefix}cameras", f"camera names must be unique, got {names}")
+        for k, camera in enumerate(self.cameras):
+            check_camera(camera, where, f"{prefix}cameras[{k}]")
+        seen = set()
+        for k, obj in enumerate(self.objects):
+            field_name = f"{prefix}objects[{k}]"
+            if not obj.name or obj.name in seen:
+                fail(where, f"{field_name}.name", f"every object needs a unique name, got "
+                     f"'{obj.name}'")
+            seen.add(obj.name)
+            check_vector(obj.pose, where, f"{field_name}.pose", 3)
+            check_number(obj.height, where, f"{field_name}.height", low=0.001, high=0.5)
+            check_number(obj.scale, where, f"{field_name}.scale", low=0.0, low_open=True,
+                         high=10.0)
+            check_number(obj.z, where, f"{field_name}.z", low=-1.0, high=1.0)
+            colour = check_vector(obj.color, where, f"{field_name}.color", 4)
+            if np.any((colour < 0) | (colour > 1)):
+                fail(where, f"{field_name}.color", "RGBA values must lie in [0, 1]")
+
 
 def default_scenario_path(name: str = "table") -> Path:
     """Path of a scenario shipped in ``models/scenarios``."""
@@ -144,6 +189,8 @@ def load_scenario(path: str | Path | None = None, *, text: str | None = None) ->
     """Read a scenario from a YAML file (or ``text``); raises :class:`ScenarioError` if bad."""
     if text is None:
         path = Path(path) if path is not None else default_scenario_path()
+        if path.is_dir():
+            raise ScenarioError(f"scenario file {path} is a directory, not a file")
         if not path.is_file():
             raise ScenarioError(f"scenario file not found: {path}")
         try:
@@ -163,22 +210,7 @@ def load_scenario(path: str | Path | None = None, *, text: str | None = None) ->
 
 
 def _validate(scenario: Scenario, where: str) -> None:
-    if not scenario.directives:
-        raise ScenarioError(f"{where}: no model directives")
-    if not (0 < scenario.time_step <= 0.01):
-        raise ScenarioError(f"{where}: time_step must lie in (0, 0.01] s, got {scenario.time_step}")
-    if len(scenario.q0) != 6:
-        raise ScenarioError(f"{where}: q0 needs 6 joint angles, got {len(scenario.q0)}")
-    names = [c.name for c in scenario.cameras]
-    if len(set(names)) != len(names):
-        raise ScenarioError(f"{where}: camera names must be unique, got {names}")
-    seen = set()
-    for obj in scenario.objects:
-        if not obj.name or obj.name in seen:
-            raise ScenarioError(f"{where}: every object needs a unique name, got '{obj.name}'")
-        seen.add(obj.name)
-        if len(obj.pose) != 3:
-            raise ScenarioError(f"{where}: object '{obj.name}' pose must be [x, y, yaw]")
+    scenario.validate(where)
 
 
 def _contact_properties(friction: float = 1.0) -> ProximityProperties:
