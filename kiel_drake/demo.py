@@ -13,6 +13,10 @@ from __future__ import annotations
 
 import html
 import os
+import re
+import shutil
+import subprocess
+import tempfile
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -24,7 +28,53 @@ from kiel_drake.behaviors.description import Behaviour, Measurement, format_valu
 from kiel_drake.behaviors.registry import BEHAVIOURS
 from kiel_drake.io import write_text
 
-__all__ = ["DemoSection", "run_demo", "run_section", "write_site", "summary_rows"]
+__all__ = ["DemoSection", "run_demo", "run_section", "write_site", "summary_rows",
+           "count_recording_meshes", "chromium"]
+
+#: Chromium's flags for a headless look at a local page (no network traffic, no profile).
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                  "--no-first-run", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync")
+
+_PROBE = """<script>
+setTimeout(function() {
+  var n = 0;
+  var root = viewer.scene.getObjectByName("drake");
+  if (root) { root.traverse(function(o) { if (o.isMesh) { n++; } }); }
+  document.title = "kiel-meshes=" + n;
+}, 4000);
+</script>"""
+
+
+def chromium() -> str | None:
+    """Path of a Chromium on this machine, or ``None``."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def count_recording_meshes(path: Path, timeout: float = 120.0) -> int | None:
+    """How many meshes a Meshcat recording page shows under ``/drake`` once loaded (robot,
+    scene), counted by the page's own JavaScript in headless Chromium; ``None`` without a
+    Chromium. An empty viewer (only the grid) gives 0."""
+    browser = chromium()
+    if browser is None:
+        return None
+    text = Path(path).read_text(encoding="utf-8")
+    end = text.rfind("</body>")
+    if end < 0:
+        return 0
+    with tempfile.TemporaryDirectory() as folder:
+        probe = Path(folder) / "probe.html"
+        probe.write_text(text[:end] + _PROBE + text[end:], encoding="utf-8")
+        profile = Path(folder) / "profile"
+        try:
+            proc = subprocess.run([browser, *CHROMIUM_FLAGS, "--virtual-time-budget=10000",
+                                   f"--user-data-dir={profile}", "--dump-dom",
+                                   probe.as_uri()], capture_output=True, text=True,
+                                  timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+    match = re.search(r"kiel-meshes=(\d+)", proc.stdout)
+    return int(match.group(1)) if match else 0
 
 
 @dataclass(kw_only=True)
@@ -149,14 +199,23 @@ def run_demo(out: Path, only: Sequence[str] | None = None, record: bool = True,
         if meshcat is not None:
             meshcat.Delete()
             meshcat.DeleteRecording()
+            # Look at the robot's workspace from the front left, a little above the table.
+            meshcat.SetCameraPose(camera_in_world=[1.7, -1.2, 1.1],
+                                  target_in_world=[0.55, 0.0, 0.25])
             meshcat.StartRecording(frames_per_second=20.0)
         section = run_section(behaviour, out, meshcat=meshcat, log=log)
         if meshcat is not None:
             try:
                 meshcat.StopRecording()
                 meshcat.PublishRecording()
-                write_text(out / behaviour.key / "recording.html", meshcat.StaticHtml())
+                page = write_text(out / behaviour.key / "recording.html", meshcat.StaticHtml())
                 section.recording = f"{behaviour.key}/recording.html"
+                meshes = count_recording_meshes(page)
+                if meshes == 0:
+                    section.ok = False
+                    section.error = (section.error or "") + "\nthe Meshcat recording is empty"
+                elif meshes is not None:
+                    log(f"    recording: {meshes} meshes in the scene")
             except Exception as err:
                 section.error = (section.error or "") + f"\nrecording failed: {err}"
         status = "ok" if section.ok else "FAILED"

@@ -1,25 +1,25 @@
-"""Headless Chromium opens the demo site and a Meshcat recording (skipped without Chromium)."""
+"""Headless Chromium opens the demo site and its Meshcat recordings (skipped without
+Chromium). A recording must show the robot and the scene: the meshes under /drake are
+counted by the page's own JavaScript, and an empty viewer (grid only) is caught."""
 
-import shutil
 import subprocess
 import tempfile
 
 import numpy as np
 import pytest
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+from kiel_drake.demo import CHROMIUM_FLAGS, chromium, count_recording_meshes
+
+CHROMIUM = chromium()
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="Chromium is not installed (.ci/run installs Debian's chromium)")
-
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--enable-logging=stderr", "--v=0", "--virtual-time-budget=8000",
-         "--window-size=1200,800"]
 
 
 def _chromium(*args: str) -> subprocess.CompletedProcess:
     with tempfile.TemporaryDirectory() as profile:
-        return subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", *args],
+        return subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, "--enable-logging=stderr", "--v=0",
+                               "--virtual-time-budget=8000", "--window-size=1200,800",
+                               f"--user-data-dir={profile}", *args],
                               capture_output=True, text=True, timeout=120)
 
 
@@ -30,50 +30,66 @@ def _console_errors(stderr: str) -> list[str]:
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
-    from pydrake.geometry import StartMeshcat
-    from pydrake.systems.analysis import Simulator
-
-    from kiel_drake.cli import write_png
-    from kiel_drake.demo import DemoSection, write_site
-    from kiel_drake.robot.station import build_station, load_scenario
+    """The site of the real demo, run for pick-place with a recording (small camera)."""
+    from kiel_drake.behaviors import pick_place
+    from kiel_drake.demo import run_demo
 
     out = tmp_path_factory.mktemp("site")
-    scenario = load_scenario()
-    scenario.cameras = []
-    meshcat = StartMeshcat()
-    station = build_station(scenario, meshcat=meshcat)
-    context = station.CreateDefaultContext()
-    station.GetInputPort("rx90.position").FixValue(context, np.asarray(scenario.q0) + 0.3)
-    station.GetInputPort("gripper.position").FixValue(context, [0.02])
-    meshcat.StartRecording(frames_per_second=20.0)
-    Simulator(station, context).AdvanceTo(0.5)
-    meshcat.StopRecording()
-    meshcat.PublishRecording()
-    (out / "demo").mkdir()
-    (out / "demo" / "recording.html").write_text(meshcat.StaticHtml())
-    write_png(out / "demo" / "figure.png", np.full((32, 32), 128, np.uint8))
-    section = DemoSection("demo", "A behaviour", "§1", ok=True,
-                          rows=[{"metric": "error", "measured": "0.5 mm", "target": "<= 2 mm"}],
-                          figures=["demo/figure.png"], recording="demo/recording.html")
-    write_site(out, [section, DemoSection("broken", "A failing one", "§2", error="boom")])
+    small = pick_place.BEHAVIOUR.load_scenario(None, [
+        "station.cameras[0].width=64", "station.cameras[0].height=64",
+        "station.cameras[0].focal.x=117.5", "station.cameras[0].focal.y=117.5"])
+    from dataclasses import replace
+
+    behaviour = replace(pick_place.BEHAVIOUR, load_scenario=lambda path, overrides: small)
+    sections, ok = run_demo(out, record=True, log=lambda m: None, behaviours=[behaviour])
+    assert ok, sections[0].error
     return out
 
 
-def test_index_page_renders(site):
+@pytest.fixture(scope="module")
+def empty_recording(tmp_path_factory):
+    from pydrake.geometry import StartMeshcat
+
+    meshcat = StartMeshcat()
+    meshcat.Delete()
+    meshcat.DeleteRecording()
+    meshcat.StartRecording()
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    path = tmp_path_factory.mktemp("empty") / "recording.html"
+    path.write_text(meshcat.StaticHtml())
+    return path
+
+
+def test_index_and_behaviour_pages_render(site):
     proc = _chromium("--dump-dom", f"file://{site / 'index.html'}")
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "A behaviour" in proc.stdout and "failed" in proc.stdout
+    assert "pick and place" in proc.stdout and "ok" in proc.stdout
     assert not _console_errors(proc.stderr)
-    page = _chromium("--dump-dom", f"file://{site / 'demo.html'}")
-    assert "<table>" in page.stdout and "0.5 mm" in page.stdout and "<iframe" in page.stdout
+    page = _chromium("--dump-dom", f"file://{site / 'pick_place.html'}")
+    assert "<table>" in page.stdout and "final block position error" in page.stdout
+    assert "<iframe" in page.stdout and "pick_place_seed0_final.png" in page.stdout
 
 
-def test_recording_renders_a_3d_canvas(site, tmp_path):
-    url = f"file://{site / 'demo' / 'recording.html'}"
-    dom = _chromium("--dump-dom", url)
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    assert "<canvas" in dom.stdout
-    assert not _console_errors(dom.stderr), _console_errors(dom.stderr)
-    shot = tmp_path / "recording.png"
-    _chromium(f"--screenshot={shot}", url)
-    assert shot.is_file() and shot.stat().st_size > 10_000
+def test_every_recording_shows_the_robot_and_the_scene(site, empty_recording):
+    recordings = sorted(site.glob("*/recording.html"))
+    assert recordings
+    for path in recordings:
+        assert count_recording_meshes(path) >= 10, f"{path} shows an empty scene"
+        dom = _chromium("--dump-dom", path.as_uri())
+        assert "<canvas" in dom.stdout and not _console_errors(dom.stderr)
+    assert count_recording_meshes(empty_recording) == 0  # the check can fail
+
+
+def test_recording_screenshot_is_not_the_empty_viewer(site, empty_recording, tmp_path):
+    from PIL import Image
+
+    shots = []
+    for name, page in (("scene", site / "pick_place" / "recording.html"),
+                       ("empty", empty_recording)):
+        shot = tmp_path / f"{name}.png"
+        _chromium(f"--screenshot={shot}", page.as_uri())
+        shots.append(np.asarray(Image.open(shot).convert("L"), dtype=float))
+    assert shots[0].shape == shots[1].shape
+    changed = np.abs(shots[0] - shots[1]) > 25
+    assert changed.mean() > 0.01  # the robot and the table cover part of the picture

@@ -1,4 +1,5 @@
-"""The demo site: a failing behaviour is shown, the others still written, exit non-zero."""
+"""The demo site: every behaviour's page from the registry's data; a failing behaviour is
+shown, the others still written, exit non-zero."""
 
 import subprocess
 import sys
@@ -6,34 +7,55 @@ import sys
 import numpy as np
 
 from kiel_drake import demo
+from kiel_drake.behaviors.description import Behaviour, Metric, RunOutcome, Target
+from kiel_drake.io import write_png
 
 
-def _good(out, meshcat):
-    from kiel_drake.cli import write_png
-
-    write_png(out / "figure.png", np.zeros((8, 8), np.uint8))
-    return [{"metric": "error", "measured": "1 mm", "report": "3 mm", "target": "2 mm"}], \
-        ["figure.png"], True
+def _good(out, **kwargs):
+    return RunOutcome(values={"error_mm": 1.0},
+                      figures=[write_png(out / "figure.png", np.zeros((8, 8), np.uint8))],
+                      tables={"per seed": [{"seed": 0, "error_mm": 1.0}]})
 
 
-def _broken(out, meshcat):
+def _broken(out, **kwargs):
     raise RuntimeError("the arm fell over")
 
 
-def test_failure_in_the_middle_still_writes_every_page(tmp_path, monkeypatch):
-    monkeypatch.setattr(demo, "SECTIONS", [("one", "First", "§1", _good),
-                                           ("two", "Second", "§2", _broken),
-                                           ("three", "Third", "§3", _good)])
+def _missed(out, **kwargs):
+    return RunOutcome(values={"error_mm": 5.0})
+
+
+def _behaviour(name, run):
+    return Behaviour(name=name, title=name.title(), section="§1", summary="-",
+                     load_scenario=lambda path, overrides: None, run=run,
+                     metrics=(Metric(key="error_mm", label="error", unit="mm", report="3 mm",
+                                     target=Target(op="<=", bound=2.0)),))
+
+
+def test_failure_in_the_middle_still_writes_every_page(tmp_path):
     lines = []
-    sections, ok = demo.run_demo(tmp_path, record=False, log=lines.append)
+    behaviours = [_behaviour("one", _good), _behaviour("two", _broken),
+                  _behaviour("three", _missed), _behaviour("four", _good)]
+    sections, ok = demo.run_demo(tmp_path, record=False, log=lines.append,
+                                 behaviours=behaviours)
     assert not ok
-    assert [s.ok for s in sections] == [True, False, True]
+    assert [s.ok for s in sections] == [True, False, False, True]
     index = (tmp_path / "index.html").read_text()
-    assert "First" in index and "Third" in index and "failed" in index
+    assert "One" in index and "Four" in index and "failed" in index
     assert "the arm fell over" in (tmp_path / "two.html").read_text()
-    assert "1 mm" in (tmp_path / "one.html").read_text()
+    page = (tmp_path / "one.html").read_text()
+    assert "1.000 mm" in page and "&lt;= 2 mm" in page and "3 mm" in page  # measured/target/report
+    assert 'src="one/figure.png"' in page and "per seed" in page
+    assert "missed targets: error" in (tmp_path / "three.html").read_text()
     assert (tmp_path / "one" / "figure.png").is_file()
     assert any("FAILED" in line and "the arm fell over" in line for line in lines)
+
+
+def test_only_unknown_behaviour_lists_the_known_ones(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "demo", "--only", "dance",
+                           "--out", str(tmp_path / "site")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "unknown behaviour(s) dance (known: pick-place" in proc.stderr
+    assert not (tmp_path / "site").exists()
 
 
 def test_unwritable_out_is_a_one_line_error(tmp_path):
