@@ -413,9 +413,15 @@ class HMEReconstructor:
         """
         self._require_fitted()
         p2 = _points("p2", p2, 2)
-        Z = np.asarray(Z, dtype=float).ravel()
+        try:
+            Z = np.asarray(Z, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise TypeError(f"Z must be a numeric array of shape (N,), got {type(Z).__name__}"
+                            ) from None
         if Z.shape[0] != p2.shape[0]:
             raise ValueError(f"Z must have {p2.shape[0]} entries, got {Z.shape[0]}")
+        if not np.all(np.isfinite(Z)):
+            raise ValueError("Z contains NaN or infinite values")
         n = p2.shape[0]
         if n == 0:
             return np.zeros((0, 2))
@@ -451,7 +457,11 @@ class HMEReconstructor:
             calibrated depth explains (e.g. a mismatched correspondence).
         """
         Z = self.depth(p1, p2)
-        XY = self.lateral(p2, Z)
+        p2 = _points("p2", p2, 2)
+        XY = np.full((Z.size, 2), np.nan)
+        ok = np.isfinite(Z)
+        if ok.any():
+            XY[ok] = self.lateral(p2[ok], Z[ok])
         return np.column_stack([XY, Z])
 
     # ------------------------------------------------------------------ persistence
@@ -473,36 +483,55 @@ class HMEReconstructor:
         }
 
     @classmethod
-    def from_dict(cls, payload: dict) -> HMEReconstructor:
-        """Rebuild from :meth:`to_dict`; ValueError on a malformed record."""
-        if not isinstance(payload, dict):
-            raise TypeError(f"payload must be a dict, got {type(payload).__name__}")
-        try:
-            obj = cls(
-                grid=tuple(payload["grid"]),
-                image_size=payload["image_size"],
-                use_position=bool(payload["use_position"]),
-                inverse_depth=bool(payload["inverse_depth"]),
-                knot_radius=float(payload["knot_radius"]),
-                min_knot_samples=int(payload["min_knot_samples"]),
-            )
-            obj.knots_u = np.asarray(payload["knots_u"], dtype=float)
-            obj.knots_v = np.asarray(payload["knots_v"], dtype=float)
-            obj.layer1 = [RBFNetwork.from_dict(d) for d in payload["layer1"]]
-            obj.slice_depths = np.asarray(payload["slice_depths"], dtype=float).ravel()
-            obj.layer2 = [RBFNetwork.from_dict(d) for d in payload["layer2"]]
-        except KeyError as err:
-            raise ValueError(f"HME record lacks field {err}") from None
-        gu, gv = obj.grid
-        if (
-            obj.knots_u.size != gu + 1
-            or obj.knots_v.size != gv + 1
-            or len(obj.layer1) != (gu + 1) * (gv + 1)
-            or len(obj.layer2) != obj.slice_depths.size
-            or not obj.layer2
-        ):
-            raise ValueError("HME record is inconsistent (grid, knots and networks disagree)")
+    def from_record(cls, record: store.Record) -> HMEReconstructor:
+        """Rebuild from a checked :class:`kiel_drake.store.Record` of :meth:`to_dict`
+        output; every field is checked, a problem raises
+        :class:`~kiel_drake.store.StoreError` naming it."""
+        grid = record.array("grid", dtype="int", shape=(2,), minimum=1)
+        gu, gv = (int(g) for g in grid)
+        image_size = record.array("image_size", shape=(2,), greater_than=1.0, optional=True)
+        obj = cls(
+            grid=(gu, gv),
+            image_size=None if image_size is None else tuple(image_size),
+            use_position=record.flag("use_position"),
+            inverse_depth=record.flag("inverse_depth"),
+            knot_radius=record.number("knot_radius", greater_than=0.0),
+            min_knot_samples=record.integer("min_knot_samples", minimum=3),
+        )
+        obj.knots_u = record.array("knots_u", shape=(gu + 1,))
+        obj.knots_v = record.array("knots_v", shape=(gv + 1,))
+        for name, knots in (("knots_u", obj.knots_u), ("knots_v", obj.knots_v)):
+            if not np.all(np.diff(knots) > 0):
+                record.fail(name, "must increase strictly")
+        n_in = 4 if obj.use_position else 2
+        obj.layer1 = []
+        for r in record.records("layer1", min_length=(gu + 1) * (gv + 1),
+                                max_length=(gu + 1) * (gv + 1)):
+            net = RBFNetwork.from_record(r)
+            if net.n_inputs != n_in or net.n_outputs != 1:
+                r.fail("in_mean", f"a layer-1 network maps {n_in} inputs to 1 output, got "
+                                  f"{net.n_inputs} -> {net.n_outputs}")
+            obj.layer1.append(net)
+        obj.slice_depths = record.array("slice_depths", shape=(None,), greater_than=0.0)
+        if obj.slice_depths.size < 1:
+            record.fail("slice_depths", "needs at least one depth slice")
+        if not np.all(np.diff(obj.slice_depths) > 0):
+            record.fail("slice_depths", "must increase strictly")
+        obj.layer2 = []
+        n = obj.slice_depths.size
+        for r in record.records("layer2", min_length=n, max_length=n):
+            net = RBFNetwork.from_record(r)
+            if net.n_inputs != 2 or net.n_outputs != 2:
+                r.fail("in_mean", f"a layer-2 network maps 2 inputs to 2 outputs, got "
+                                  f"{net.n_inputs} -> {net.n_outputs}")
+            obj.layer2.append(net)
         return obj
+
+    @classmethod
+    def from_dict(cls, payload: dict) -> HMEReconstructor:
+        """Rebuild from :meth:`to_dict`; ValueError (:class:`~kiel_drake.store.StoreError`)
+        naming the field of a malformed record."""
+        return cls.from_record(store.Record(payload, "HME record"))
 
     def save(self, path: str | os.PathLike) -> os.PathLike:
         """Write with :func:`kiel_drake.store.save` (kind ``"hme_reconstructor"``)."""
@@ -510,12 +539,9 @@ class HMEReconstructor:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> HMEReconstructor:
-        """Read a file written by :meth:`save`; StoreError on a bad file."""
-        payload = store.load(path, KIND, max_version=_VERSION)
-        try:
-            return cls.from_dict(payload)
-        except (TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: {err}") from None
+        """Read a file written by :meth:`save`; StoreError naming the file (and the field)
+        on a bad file."""
+        return cls.from_record(store.Record(store.load(path, KIND, max_version=_VERSION), path))
 
 
 class GlobalRBFReconstructor:
@@ -563,12 +589,14 @@ class GlobalRBFReconstructor:
     @classmethod
     def load(cls, path: str | os.PathLike) -> GlobalRBFReconstructor:
         """Read a file written by :meth:`save`."""
-        payload = store.load(path, GLOBAL_KIND, max_version=_VERSION)
+        record = store.Record(store.load(path, GLOBAL_KIND, max_version=_VERSION), path)
+        network_record = record.record("network")
+        network = RBFNetwork.from_record(network_record)
+        if network.n_inputs != 4 or network.n_outputs != 3:
+            network_record.fail("in_mean", f"the network maps (x1, y1, x2, y2) to (X, Y, Z), "
+                                           f"got {network.n_inputs} -> {network.n_outputs}")
         obj = cls()
-        try:
-            obj.network = RBFNetwork.from_dict(payload["network"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: malformed record ({err})") from None
+        obj.network = network
         return obj
 
 

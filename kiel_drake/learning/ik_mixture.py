@@ -32,6 +32,7 @@ Hand-written: no library has this mixture. The networks are
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any
 
@@ -359,9 +360,15 @@ class IKMixture:
         """
         if not self._fast:
             self._require_fitted()
-        p = np.asarray(position, dtype=float)
+        try:
+            p = np.asarray(position, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"position must be a numeric array of shape (3,), got "
+                            f"{type(position).__name__}") from None
         if p.shape != (3,):
             raise ValueError(f"position must have shape (3,), got {p.shape}")
+        if not (math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])):
+            raise ValueError(f"position contains NaN or infinite values: {p}")
         if self.workspace == "hull":
             out_by = float((self._hull_n @ p + self._hull_d).max()) - self.margin
         else:
@@ -401,33 +408,52 @@ class IKMixture:
         }
 
     @classmethod
-    def from_dict(cls, payload: dict) -> IKMixture:
-        """Rebuild from :meth:`to_dict`; ValueError on a malformed record."""
-        if not isinstance(payload, dict):
-            raise TypeError(f"payload must be a dict, got {type(payload).__name__}")
+    def from_record(cls, record: store.Record) -> IKMixture:
+        """Rebuild from a checked :class:`kiel_drake.store.Record` of :meth:`to_dict`
+        output; every field is checked, a problem raises
+        :class:`~kiel_drake.store.StoreError` naming it."""
         self = cls()
-        try:
-            self.networks = [RBFNetwork.from_dict(d) for d in payload["networks"]]
-            self.slice_centres = np.asarray(payload["slice_centres"], dtype=float).ravel()
-            self.spacing = float(payload["spacing"])
-            self.overlap = float(payload["overlap"])
-            self.z_linear = bool(payload["z_linear"])
-            self.workspace = str(payload["workspace"])
-            self.margin = float(payload["margin"])
-            self.hull_equations = np.asarray(payload["hull_equations"], dtype=float).reshape(-1, 4)
-            self.box = np.asarray(payload["box"], dtype=float).reshape(2, 3)
-            self.n_joints = int(payload["n_joints"])
-        except KeyError as err:
-            raise ValueError(f"IK mixture record lacks field {err}") from None
-        if (
-            not self.networks
-            or len(self.networks) != self.slice_centres.size
-            or self.workspace not in ("hull", "box")
-            or any(n.n_outputs != self.n_joints for n in self.networks)
-        ):
-            raise ValueError("IK mixture record is inconsistent")
+        self.n_joints = record.integer("n_joints", minimum=1)
+        self.z_linear = record.flag("z_linear")
+        self.workspace = record.text("workspace", choices=("hull", "box"))
+        self.margin = record.number("margin", minimum=0.0)
+        self.overlap = record.number("overlap", minimum=0.0)
+        self.spacing = record.number("spacing", greater_than=0.0)
+        self.slice_centres = record.array("slice_centres", shape=(None,))
+        n = self.slice_centres.size
+        if n < 1:
+            record.fail("slice_centres", "needs at least one slice")
+        if n > 1 and not np.allclose(np.diff(self.slice_centres), self.spacing, rtol=1e-6,
+                                     atol=0.0):
+            record.fail("slice_centres", f"must be evenly spaced by spacing={self.spacing:g}")
+        self.box = record.array("box", shape=(2, 3))
+        if np.any(self.box[0] > self.box[1]):
+            record.fail("box", "its lower corner (row 0) must not exceed the upper (row 1)")
+        self.hull_equations = record.array("hull_equations", shape=(None, 4))
+        if self.workspace == "hull":
+            if self.hull_equations.shape[0] < 4:
+                record.fail("hull_equations", "a 3D convex hull has at least 4 facets, got "
+                                              f"{self.hull_equations.shape[0]}")
+            norms = np.linalg.norm(self.hull_equations[:, :3], axis=1)
+            if not np.allclose(norms, 1.0, atol=1e-6):
+                record.fail("hull_equations", "facet normals (columns 0-2) must be unit vectors")
+        n_in = 3 if self.z_linear else 2
+        self.networks = []
+        for r in record.records("networks", min_length=n, max_length=n):
+            net = RBFNetwork.from_record(r)
+            if net.n_inputs != n_in or net.kernel_dims != 2 or net.n_outputs != self.n_joints:
+                r.fail("in_mean", f"a slice network maps {n_in} inputs (2 in the Gaussians) "
+                                  f"to n_joints={self.n_joints} outputs, got {net.n_inputs} "
+                                  f"({net.kernel_dims}) -> {net.n_outputs}")
+            self.networks.append(net)
         self._prepare()
         return self
+
+    @classmethod
+    def from_dict(cls, payload: dict) -> IKMixture:
+        """Rebuild from :meth:`to_dict`; ValueError (:class:`~kiel_drake.store.StoreError`)
+        naming the field of a malformed record."""
+        return cls.from_record(store.Record(payload, "IK mixture record"))
 
     def save(self, path: str | os.PathLike) -> os.PathLike:
         """Write with :func:`kiel_drake.store.save` (kind ``"ik_mixture"``)."""
@@ -435,12 +461,9 @@ class IKMixture:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> IKMixture:
-        """Read a file written by :meth:`save`; StoreError on a bad file."""
-        payload = store.load(path, KIND, max_version=_VERSION)
-        try:
-            return cls.from_dict(payload)
-        except (TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: {err}") from None
+        """Read a file written by :meth:`save`; StoreError naming the file (and the field)
+        on a bad file."""
+        return cls.from_record(store.Record(store.load(path, KIND, max_version=_VERSION), path))
 
 
 def occupied_space_contains(

@@ -283,6 +283,11 @@ class RBFNetwork:
         Returns
         -------
         ndarray, shape (N, m), (N,) for a scalar-output network, or (m,) / () for one input.
+
+        Raises
+        ------
+        ValueError
+            Wrong shape, or NaN / infinite inputs (never a NaN output for them).
         """
         try:
             arr = np.asarray(X, dtype=float)
@@ -295,6 +300,9 @@ class RBFNetwork:
             arr = arr[:, None]
         if arr.ndim != 2 or arr.shape[1] != self.n_inputs:
             raise ValueError(f"X must have shape (N, {self.n_inputs}), got shape {np.shape(X)}")
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.count_nonzero(~np.all(np.isfinite(arr), axis=1)))
+            raise ValueError(f"X contains NaN or infinite values ({bad} of {arr.shape[0]} rows)")
         if arr.shape[0] == 0:
             out = np.zeros((0, self.n_outputs))
         else:
@@ -321,26 +329,44 @@ class RBFNetwork:
         }
 
     @classmethod
+    def from_record(cls, record: store.Record) -> RBFNetwork:
+        """Rebuild a network from a checked :class:`kiel_drake.store.Record` of
+        :meth:`to_dict` output.
+
+        Every field is checked (finite arrays of consistent shapes, widths and input
+        scales > 0, ``1 <= kernel_dims <= d``); a problem raises
+        :class:`~kiel_drake.store.StoreError` naming the field.
+        """
+        in_mean = record.array("in_mean", shape=(None,))
+        d = in_mean.size
+        if d < 1:
+            record.fail("in_mean", "a network needs at least one input")
+        in_scale = record.array("in_scale", shape=(d,), greater_than=0.0)
+        kernel_dims = record.integer("kernel_dims", minimum=1, maximum=d)
+        centres = record.array("centres", shape=(None, kernel_dims))
+        m = centres.shape[0]
+        if m < 1:
+            record.fail("centres", "a network needs at least one centre")
+        widths = record.array("widths", shape=(m,), greater_than=0.0)
+        bias = record.flag("bias")
+        linear = record.flag("linear")
+        if kernel_dims < d and not linear:
+            record.fail("kernel_dims", f"{kernel_dims} < {d} inputs needs linear terms")
+        rows = m + int(bias) + (d if linear else 0)
+        weights = record.array("weights", shape=(rows, None))
+        if weights.shape[1] < 1:
+            record.fail("weights", "a network needs at least one output")
+        scalar_output = record.flag("scalar_output")
+        if scalar_output and weights.shape[1] != 1:
+            record.fail("scalar_output", f"set, but the network has {weights.shape[1]} outputs")
+        return cls(centres, widths, weights, in_mean, in_scale, bias=bias, linear=linear,
+                   kernel_dims=kernel_dims, scalar_output=scalar_output)
+
+    @classmethod
     def from_dict(cls, payload: dict) -> RBFNetwork:
-        """Rebuild a network from :meth:`to_dict` output; ValueError on a malformed dict."""
-        if not isinstance(payload, dict):
-            raise TypeError(f"payload must be a dict, got {type(payload).__name__}")
-        try:
-            return cls(
-                np.asarray(payload["centres"], dtype=float),
-                np.asarray(payload["widths"], dtype=float),
-                np.asarray(payload["weights"], dtype=float),
-                np.asarray(payload["in_mean"], dtype=float),
-                np.asarray(payload["in_scale"], dtype=float),
-                bias=bool(payload["bias"]),
-                linear=bool(payload["linear"]),
-                kernel_dims=int(payload["kernel_dims"]),
-                scalar_output=bool(payload["scalar_output"]),
-            )
-        except KeyError as err:
-            raise ValueError(f"RBF network record lacks field {err}") from None
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"malformed RBF network record: {err}") from None
+        """Rebuild a network from :meth:`to_dict` output; ValueError
+        (:class:`~kiel_drake.store.StoreError`) naming the field of a malformed dict."""
+        return cls.from_record(store.Record(payload, "RBF network record"))
 
     def save(self, path: str | os.PathLike) -> os.PathLike:
         """Write the network with :func:`kiel_drake.store.save` (kind ``"rbf_network"``)."""
@@ -349,12 +375,8 @@ class RBFNetwork:
     @classmethod
     def load(cls, path: str | os.PathLike) -> RBFNetwork:
         """Read a network written by :meth:`save`; :class:`kiel_drake.store.StoreError`
-        on a missing, truncated, foreign or newer file."""
-        payload = store.load(path, KIND, max_version=_VERSION)
-        try:
-            return cls.from_dict(payload)
-        except (TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: {err}") from None
+        on a missing, truncated, foreign or newer file or a malformed field."""
+        return cls.from_record(store.Record(store.load(path, KIND, max_version=_VERSION), path))
 
     def __repr__(self) -> str:
         return (

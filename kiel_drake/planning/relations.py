@@ -122,11 +122,13 @@ class RelationSet:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> RelationSet:
-        data = store.load(path, KIND, max_version=VERSION)
-        try:
-            return cls([Relation.from_dict(d) for d in data["relations"]])
-        except (KeyError, TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: invalid relation set ({err})") from None
+        """Read a set written by :meth:`save`; every triple is checked (model names
+        non-empty strings, φ and z finite, v two finite numbers), else
+        :class:`~kiel_drake.store.StoreError` ``"<file>: field '<name>': <reason>"``."""
+        record = store.Record(store.load(path, KIND, max_version=VERSION), path)
+        return cls([Relation(r.text("grasped"), r.text("target"), r.number("phi"),
+                             r.number("z"), r.array("v", shape=(2,)))
+                    for r in record.records("relations")])
 
 
 @dataclass(frozen=True)

@@ -526,12 +526,35 @@ class TrajectoryStructure:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> TrajectoryStructure:
-        """Read a structure written by :meth:`save` (raises ``StoreError``)."""
-        payload = store.load(path, STORE_KIND, max_version=1)
+        """Read a structure written by :meth:`save`.
+
+        Checks every field (finite ``(m, 3)`` vectors with ``m >= 2``, ``vectors[0]`` zero,
+        no repeated node, ``m`` finite angles, a finite origin, the stored increments and
+        directions consistent with the vectors); raises :class:`~kiel_drake.store.StoreError`
+        ``"<file>: field '<name>': <reason>"``.
+        """
+        record = store.Record(store.load(path, STORE_KIND, max_version=1), path)
+        vectors = record.array("vectors", shape=(None, 3))
+        m = vectors.shape[0]
+        if m < 2:
+            record.fail("vectors", f"a trajectory structure needs at least 2 nodes, got {m}")
+        if np.abs(vectors[0]).max() > 1e-12 * max(1.0, float(np.abs(vectors).max())):
+            record.fail("vectors", "the first row must be zero (vectors are relative to node 1)")
+        if np.any(np.linalg.norm(np.diff(vectors, axis=0), axis=1) == 0.0):
+            record.fail("vectors", "consecutive nodes coincide (every increment must be non-zero)")
+        phis = record.array("phis", shape=(m,))
+        origin = record.array("origin", shape=(3,), optional=True, default=np.zeros(3))
+        phis_given = record.flag("phis_given", optional=True, default=False)
         try:
-            return cls.from_dict(payload)
-        except (TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: malformed trajectory structure ({err})") from None
+            structure = cls(vectors, phis, origin=origin, phis_given=phis_given)
+        except ValueError as err:
+            record.fail("vectors", str(err))
+        for key in ("increments", "directions"):
+            stored = record.array(key, shape=(m, 3), optional=True)
+            if stored is not None and not np.allclose(stored, getattr(structure, key),
+                                                      atol=1e-9):
+                record.fail(key, "does not match the stored vectors")
+        return structure
 
 
 # --------------------------------------------------------------------------- attraction

@@ -202,5 +202,5 @@ class StereoReconstructor(LeafSystem):
         if not np.all(np.isfinite(x)):
             output.SetFromVector(np.full(3, np.nan))
             return
-        X = self._calibration.triangulate(x[None, :2], x[None, 2:])
+        X = self._calibration.triangulate(x[None, :2], x[None, 2:], undetermined="nan")
         output.SetFromVector(X[0])

@@ -143,22 +143,31 @@ class PlaneCalibration:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> PlaneCalibration:
-        data = store.load(path, KIND, max_version=VERSION)
-        try:
-            H = np.asarray(data["H"], dtype=float)
-            if H.shape != (3, 3) or not np.all(np.isfinite(H)):
-                raise ValueError("H is not a finite 3x3 matrix")
-            camera = None
-            if data.get("camera") is not None:
-                camera = np.asarray(data["camera"], dtype=float)
-                if camera.shape != (3,) or not np.all(np.isfinite(camera)) or camera[2] <= 0:
-                    raise ValueError("camera is not (c_x, c_y, D) with D > 0")
-            return cls(H, float(data["rms_error_m"]), float(data["max_error_m"]),
-                       int(data["n_points"]), camera,
-                       float(data.get("height_rms_error_m", float("nan"))),
-                       int(data.get("height_n_points", 0)))
-        except (KeyError, TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: invalid plane calibration ({err})") from None
+        """Read a calibration written by :meth:`save` (versions 1 and 2).
+
+        Every field is checked: ``H`` a finite, non-singular 3×3 matrix, the residuals
+        finite and >= 0, ``n_points`` >= 4, the height model (if any) a camera (c_x, c_y, D)
+        with D > 0 and >= 2 points. Raises :class:`~kiel_drake.store.StoreError`
+        ``"<file>: field '<name>': <reason>"``.
+        """
+        record = store.Record(store.load(path, KIND, max_version=VERSION), path)
+        H = record.array("H", shape=(3, 3))
+        singular = np.linalg.svd(H, compute_uv=False)
+        if not singular[-1] > 1e-12 * singular[0]:
+            record.fail("H", "is singular (not an image-to-plane mapping)")
+        rms = record.number("rms_error_m", minimum=0.0)
+        worst = record.number("max_error_m", minimum=0.0)
+        if worst < rms * (1 - 1e-9):
+            record.fail("max_error_m", f"is below rms_error_m ({worst:g} < {rms:g})")
+        n_points = record.integer("n_points", minimum=4)
+        camera = record.array("camera", shape=(3,), optional=True)
+        if camera is None:
+            return cls(H, rms, worst, n_points)
+        if not camera[2] > 0:
+            record.fail("camera", f"height D must be > 0, got {camera[2]:g}")
+        return cls(H, rms, worst, n_points, camera,
+                   record.number("height_rms_error_m", minimum=0.0),
+                   record.integer("height_n_points", minimum=2))
 
 
 def fit_plane_calibration(image_points: np.ndarray, table_points: np.ndarray) -> PlaneCalibration:

@@ -107,6 +107,39 @@ def _normalise_camera(P: np.ndarray, world: np.ndarray | None = None) -> np.ndar
     return P
 
 
+def _camera_problem(P: np.ndarray) -> str | None:
+    """Why the finite (3, 4) array ``P`` is not a projection matrix, or None."""
+    if np.linalg.norm(P[2, :3]) == 0.0:
+        return "is not a projection matrix: its third row P[2, :3] is zero"
+    singular = np.linalg.svd(P, compute_uv=False)
+    if not singular[-1] > 1e-12 * singular[0]:
+        return "is not a projection matrix: its rank is below 3"
+    return None
+
+
+def _camera_centre(P: np.ndarray) -> np.ndarray:
+    """Homogeneous unit 4-vector C with P C = 0 (the camera centre)."""
+    return np.linalg.svd(P)[2][-1]
+
+
+#: Camera centres whose homogeneous unit vectors differ by less than this (the angle between
+#: them, in radians) count as one centre: a stereo pair without a baseline.
+BASELINE_TOL = 1e-9
+
+
+def _baseline(P1: np.ndarray, P2: np.ndarray) -> float | None:
+    """Distance between the two camera centres, ``inf`` if one is at infinity, or None when
+    the centres coincide (zero baseline: nothing can be triangulated)."""
+    c1, c2 = _camera_centre(P1), _camera_centre(P2)
+    # chord between the unit vectors (either sign): the angle between them, for small ones
+    chord = min(np.linalg.norm(c1 - c2), np.linalg.norm(c1 + c2))
+    if chord < BASELINE_TOL:
+        return None
+    if abs(c1[3]) < 1e-12 or abs(c2[3]) < 1e-12:
+        return float("inf")
+    return float(np.linalg.norm(c1[:3] / c1[3] - c2[:3] / c2[3]))
+
+
 # --------------------------------------------------------------------------- DLT
 def calibrate_dlt(
     world_points: np.ndarray, image_points: np.ndarray, *, degeneracy_tol: float = 1e-4
@@ -262,6 +295,7 @@ def triangulate(
     *,
     return_depths: bool = False,
     rank_tol: float = 1e-10,
+    undetermined: str = "raise",
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Reconstruct 3-D points from stereo image points by the pseudo-inverse of §3.4.
 
@@ -292,18 +326,37 @@ def triangulate(
         positive in front of a camera whose P has the sign :func:`calibrate_dlt` gives
         (P is only defined up to scale, so a negated P flips the sign of its δ).
     rank_tol : float, optional
-        Points whose 6×5 system has ``s_min / s_max < rank_tol`` (rays parallel, e.g. two
-        cameras with the same centre) are returned as NaN.
+        A point whose 6×5 system has ``s_min / s_max < rank_tol`` is undetermined: its two
+        rays are parallel (a point at infinity, or on the line through both centres).
+    undetermined : {"raise", "nan"}, optional
+        What to do with undetermined points: raise ValueError (default), or return them
+        as NaN rows (for a caller that skips them, e.g. a tracking loop).
 
     Returns
     -------
     X : (N, 3) ndarray
-        World points; NaN rows for undetermined points.
+        World points (NaN rows for undetermined points with ``undetermined="nan"``).
     deltas : (N, 2) ndarray
         Only with ``return_depths=True``.
+
+    Raises
+    ------
+    ValueError
+        Non-finite or malformed input; a degenerate camera pair (P1 or P2 of rank < 3, or
+        both with the same centre: zero baseline, every ray pair meets only at the centre);
+        undetermined points with ``undetermined="raise"``.
     """
+    if undetermined not in ("raise", "nan"):
+        raise ValueError(f"undetermined must be 'raise' or 'nan', got {undetermined!r}")
     P1 = _normalise_camera(_as_camera("P1", P1))
     P2 = _normalise_camera(_as_camera("P2", P2))
+    for name, P in (("P1", P1), ("P2", P2)):
+        problem = _camera_problem(P)
+        if problem:
+            raise ValueError(f"{name} {problem}")
+    if _baseline(P1, P2) is None:
+        raise ValueError("P1 and P2 have the same camera centre (zero baseline): stereo "
+                         "points cannot be triangulated")
     x1 = _as_points("x1", x1, 2)
     x2 = _as_points("x2", x2, 2)
     if x1.shape[0] != x2.shape[0]:
@@ -327,6 +380,13 @@ def triangulate(
     with np.errstate(divide="ignore", invalid="ignore"):
         coeff = np.einsum("nij,i->nj", u, b) / s  # Uᵀ b / s
     a = np.einsum("nji,nj->ni", vt, coeff)  # V (Uᵀ b / s)
+    if not np.all(ok) and undetermined == "raise":
+        bad = np.flatnonzero(~ok)
+        raise ValueError(
+            f"x1, x2: {bad.size} of {n} point pair(s) give parallel rays (first: row "
+            f"{bad[0]}), their 3-D points are undetermined (pass undetermined='nan' to get "
+            "NaN rows instead)"
+        )
     a[~ok] = np.nan
     X = a[:, :3]
     if return_depths:
@@ -354,6 +414,12 @@ class StereoCalibration:
     def __post_init__(self) -> None:
         object.__setattr__(self, "P1", _as_camera("P1", self.P1).copy())
         object.__setattr__(self, "P2", _as_camera("P2", self.P2).copy())
+        for name in ("P1", "P2"):
+            problem = _camera_problem(getattr(self, name))
+            if problem:
+                raise ValueError(f"{name} {problem}")
+        if _baseline(self.P1, self.P2) is None:
+            raise ValueError("P1 and P2 have the same camera centre (zero baseline)")
         rms = self.reprojection_rms
         if isinstance(rms, bool) or not isinstance(rms, (int, float, np.floating, np.integer)):
             raise TypeError(f"reprojection_rms must be a float, got {type(rms).__name__}")
@@ -382,9 +448,10 @@ class StereoCalibration:
         rms = float(np.sqrt(np.mean(np.concatenate([e1, e2]) ** 2)))
         return cls(P1, P2, rms)
 
-    def triangulate(self, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    def triangulate(self, x1: np.ndarray, x2: np.ndarray, *,
+                    undetermined: str = "raise") -> np.ndarray:
         """3-D points of stereo image points, :func:`triangulate` with this calibration."""
-        return triangulate(self.P1, self.P2, x1, x2)
+        return triangulate(self.P1, self.P2, x1, x2, undetermined=undetermined)
 
     def to_dict(self) -> dict:
         """Payload for :func:`kiel_drake.store.save`."""
@@ -406,9 +473,21 @@ class StereoCalibration:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> StereoCalibration:
-        """Read a calibration written by :meth:`save` (raises ``StoreError``/ValueError)."""
-        payload = store.load(path, STORE_KIND, max_version=1)
-        try:
-            return cls.from_dict(payload)
-        except (TypeError, ValueError) as err:
-            raise store.StoreError(f"{path}: malformed stereo calibration ({err})") from None
+        """Read a calibration written by :meth:`save`.
+
+        Checks both matrices (finite 3×4, rank 3, a finite camera: ``P[2, :3]`` not zero),
+        that their camera centres differ (a stereo pair needs a baseline) and that the
+        residual is finite and >= 0; raises :class:`~kiel_drake.store.StoreError`
+        ``"<file>: field '<name>': <reason>"``.
+        """
+        record = store.Record(store.load(path, STORE_KIND, max_version=1), path)
+        P1 = record.array("P1", shape=(3, 4))
+        P2 = record.array("P2", shape=(3, 4))
+        for name, P in (("P1", P1), ("P2", P2)):
+            problem = _camera_problem(P)
+            if problem:
+                record.fail(name, problem)
+        if _baseline(P1, P2) is None:
+            record.fail("P2", "has the same camera centre as P1 (no stereo baseline)")
+        rms = record.number("reprojection_rms", minimum=0.0)
+        return cls(P1, P2, rms)

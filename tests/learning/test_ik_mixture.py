@@ -92,7 +92,7 @@ def test_outside_workspace_raises(mixture):
     with pytest.raises(ValueError, match="outside the trained workspace"):
         mixture.predict(np.array([[0.5, 0.0, 0.8], [5.0, 5.0, 5.0]]))
     assert mixture.contains([5.0, 5.0, 5.0]) is False
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match="NaN or infinite"):
         mixture.query([np.nan, 0.0, 0.5])
 
 

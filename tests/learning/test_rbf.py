@@ -113,5 +113,5 @@ def test_bad_arguments(data):
     net = RBFNetwork.fit(X, Y, n_centres=5)
     with pytest.raises(ValueError, match=r"shape \(N, 2\)"):
         net.predict(np.zeros((4, 3)))
-    with pytest.raises(ValueError, match="lacks field"):
+    with pytest.raises(ValueError, match="field 'in_mean': missing"):
         RBFNetwork.from_dict({"centres": [[0.0, 0.0]]})

@@ -177,9 +177,9 @@ def test_triangulation_scale_invariant_and_empty(rig):
     assert triangulate(P1, P2, np.zeros((0, 2)), np.zeros((0, 2))).shape == (0, 3)
     one = triangulate(P1, P2, x1[0], x2[0])
     assert one.shape == (1, 3)
-    # identical cameras: the rays coincide, the depth is undetermined -> NaN
-    nan = triangulate(P1, P1, x1[:3], x1[:3])
-    assert np.all(np.isnan(nan))
+    # identical cameras (zero baseline) are refused; see tests/vision/test_bad_input.py
+    with pytest.raises(ValueError, match="zero baseline"):
+        triangulate(P1, P1, x1[:3], x1[:3])
 
 
 def test_stereo_calibration_round_trip(rig, tmp_path):
