@@ -82,6 +82,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from kiel_drake.vision.images import check_image_size
 from kiel_drake.vision.turning import TurningFunction, turning_function
 
 __all__ = ["FlatObject", "extract_objects", "check_grey_image"]
@@ -167,7 +168,8 @@ def check_grey_image(image: Any, name: str = "image") -> np.ndarray:
     TypeError
         Not a numpy array.
     ValueError
-        Wrong dtype or shape.
+        Wrong dtype or shape, or more pixels than
+        :data:`kiel_drake.vision.images.MAX_IMAGE_PIXELS`.
     """
     if not isinstance(image, np.ndarray):
         raise TypeError(
@@ -184,6 +186,7 @@ def check_grey_image(image: Any, name: str = "image") -> np.ndarray:
         )
     if image.shape[0] < 3 or image.shape[1] < 3:
         raise ValueError(f"{name}: expected at least 3 × 3 pixels, got shape {image.shape}")
+    check_image_size(image, name)
     return np.ascontiguousarray(image)
 
 

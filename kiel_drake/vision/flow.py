@@ -16,6 +16,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from kiel_drake.vision.images import check_image_size
+
 __all__ = ["track_points"]
 
 
@@ -25,9 +27,10 @@ def _check_image(name: str, image: np.ndarray) -> np.ndarray:
     if image.ndim != 2:
         raise ValueError(f"{name} must be a 2-D grey image (H, W), got shape {image.shape}")
     if image.dtype != np.uint8:
-        raise TypeError(f"{name} must have dtype uint8, got {image.dtype}")
+        raise ValueError(f"{name} must have dtype uint8 (grey levels), got {image.dtype}")
     if min(image.shape) < 8:
         raise ValueError(f"{name} is too small for optical flow: shape {image.shape}")
+    check_image_size(image, name)
     return np.ascontiguousarray(image)
 
 

@@ -58,6 +58,8 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from kiel_drake.vision.images import check_image_size
+
 __all__ = [
     "Line2D",
     "ReferencePointResult",
@@ -96,11 +98,12 @@ def _check_grey(name: str, image: object, min_size: int = 1) -> np.ndarray:
     if not isinstance(image, np.ndarray):
         raise TypeError(f"{name} must be a numpy uint8 grey image, got {type(image).__name__}")
     if image.dtype != np.uint8:
-        raise TypeError(f"{name} must have dtype uint8, got {image.dtype}")
+        raise ValueError(f"{name} must have dtype uint8 (grey levels), got {image.dtype}")
     if image.ndim != 2:
         raise ValueError(f"{name} must be a 2-D grey image (rows, cols), got shape {image.shape}")
     if min(image.shape) < min_size:
         raise ValueError(f"{name} must be at least {min_size}×{min_size}, got {image.shape}")
+    check_image_size(image, name)
     return image
 
 

@@ -91,6 +91,8 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from kiel_drake.vision.images import check_image_size
+
 __all__ = [
     "SnakeResult",
     "SnakeStepper",
@@ -146,6 +148,7 @@ def _check_image(image: object) -> np.ndarray:
         raise ValueError(f"image must be at least 3x3 pixels, got shape {image.shape}")
     if image.dtype != np.uint8:
         raise ValueError(f"image must have dtype uint8 (grey levels 0..255), got {image.dtype}")
+    check_image_size(image, "image")
     return np.ascontiguousarray(image)
 
 

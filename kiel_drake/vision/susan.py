@@ -17,6 +17,10 @@ Hand-written: OpenCV and SciPy have no SUSAN (scikit-image neither). The detecto
   (at steps 1, 2 and 3) must all belong to the USAN (contiguity);
 * non-maximum suppression in a (2 nms_radius + 1)² window.
 
+Image size: at least 7 × 7 pixels (the mask's diameter; a smaller image cannot hold one
+whole mask, and an empty one has nothing to detect: both raise ``ValueError``), at most
+:data:`kiel_drake.vision.images.MAX_IMAGE_PIXELS`.
+
 Choosing t: SUSAN assumes edges sharper than about a pixel. On a slightly defocused image
 (Gaussian blur σ ≈ 0.8 px) corners are found reliably when t is at most about a fifth of the
 object/background contrast (t = 25 for a contrast of about 120 grey levels); with
@@ -36,7 +40,9 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["susan_response", "susan_corners", "MASK_OFFSETS"]
+from kiel_drake.vision.images import check_image_size
+
+__all__ = ["susan_response", "susan_corners", "MASK_OFFSETS", "MIN_IMAGE_SIDE"]
 
 _RADIUS = 3.4
 
@@ -58,13 +64,26 @@ def _lut(t: float) -> np.ndarray:
     return np.exp(-((d / t) ** 6)).astype(np.float32)
 
 
+#: Smallest image side: the circular mask's diameter (2·3 + 1 pixels). A smaller image
+#: cannot hold one whole mask, so every response would come from replicated border pixels.
+MIN_IMAGE_SIDE = 2 * _PAD + 1
+
+
 def _check_image(image: np.ndarray) -> np.ndarray:
     if not isinstance(image, np.ndarray):
         raise TypeError(f"image must be a numpy array, got {type(image).__name__}")
     if image.ndim != 2:
         raise ValueError(f"image must be a 2-D grey image (H, W), got shape {image.shape}")
     if image.dtype != np.uint8:
-        raise TypeError(f"image must have dtype uint8, got {image.dtype}")
+        raise ValueError(f"image must have dtype uint8 (grey levels), got {image.dtype}")
+    if image.size == 0:
+        raise ValueError(f"image is empty (shape {image.shape})")
+    if min(image.shape) < MIN_IMAGE_SIDE:
+        raise ValueError(
+            f"image is {image.shape[0]} × {image.shape[1]}: SUSAN needs at least "
+            f"{MIN_IMAGE_SIDE} × {MIN_IMAGE_SIDE} pixels (one whole 37-pixel mask)"
+        )
+    check_image_size(image, "image")
     return np.ascontiguousarray(image)
 
 
@@ -117,7 +136,8 @@ def susan_response(
     Parameters
     ----------
     image : ndarray of uint8, shape (H, W)
-        Grey image.
+        Grey image, at least 7 × 7 (:data:`MIN_IMAGE_SIDE`) and at most
+        :data:`~kiel_drake.vision.images.MAX_IMAGE_PIXELS` pixels.
     t : float
         Brightness threshold (grey levels) of the similarity c = exp(−((I − I0) / t)^6).
     g : float, optional
@@ -137,8 +157,6 @@ def susan_response(
     g = _check_g(g)
     h, w = image.shape
     R = np.zeros((h, w), dtype=np.float32)
-    if h == 0 or w == 0:
-        return R
     lut = _lut(t)
     padded = cv2.copyMakeBorder(image, _PAD, _PAD, _PAD, _PAD, cv2.BORDER_REPLICATE)
     n, mx, my = _usan_moments(padded, lut, h, w, suppress_false)
@@ -189,7 +207,8 @@ def susan_corners(
     Parameters
     ----------
     image : ndarray of uint8, shape (H, W)
-        Grey image.
+        Grey image, at least 7 × 7 (:data:`MIN_IMAGE_SIDE`) and at most
+        :data:`~kiel_drake.vision.images.MAX_IMAGE_PIXELS` pixels.
     t : float
         Brightness threshold (default 25 grey levels).
     g : float, optional
@@ -209,6 +228,14 @@ def susan_corners(
     -------
     ndarray of float, shape (N, 2)
         Corner positions (u, v), sorted by decreasing response; shape (0, 2) if none.
+
+    Raises
+    ------
+    ValueError
+        An image that is not 2-D uint8, empty, smaller than 7 × 7 or larger than the
+        limit; a threshold or window out of range.
+    TypeError
+        An image that is not a numpy array, or a non-numeric parameter.
     """
     if isinstance(nms_radius, bool) or not isinstance(nms_radius, (int, np.integer)):
         raise TypeError(f"nms_radius must be an int, got {type(nms_radius).__name__}")
@@ -219,10 +246,14 @@ def susan_corners(
             raise TypeError(f"max_corners must be an int or None, got {type(max_corners).__name__}")
         if max_corners < 0:
             raise ValueError(f"max_corners must be >= 0, got {max_corners}")
+    if isinstance(min_response, bool) or not isinstance(
+        min_response, (int, float, np.integer, np.floating)
+    ):
+        raise TypeError(f"min_response must be a number, got {type(min_response).__name__}")
+    if not np.isfinite(min_response):
+        raise ValueError(f"min_response must be finite, got {min_response!r}")
     R = susan_response(image, t, g, suppress_false=suppress_false)
     empty = np.zeros((0, 2), dtype=float)
-    if R.size == 0:
-        return empty
     size = 2 * int(nms_radius) + 1
     peak = (R > max(float(min_response), 0.0)) & (R >= ndimage.maximum_filter(R, size=size))
     v, u = np.nonzero(peak)

@@ -69,7 +69,7 @@ def test_bad_arguments():
         track_points(img, img[:100], np.zeros((1, 2)))
     with pytest.raises(ValueError, match="2-D grey"):
         track_points(np.dstack([img] * 3), img, np.zeros((1, 2)))
-    with pytest.raises(TypeError, match="uint8"):
+    with pytest.raises(ValueError, match="uint8"):
         track_points(img.astype(float), img.astype(float), np.zeros((1, 2)))
     with pytest.raises(ValueError, match=r"shape \(N, 2\)"):
         track_points(img, img, np.zeros((3, 3)))

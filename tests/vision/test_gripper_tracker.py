@@ -120,7 +120,7 @@ def test_empty_and_bad_patches_are_results_not_crashes():
 
 def test_reference_point_argument_errors():
     img, _ = draw_synthetic_gripper((64, 64), rng=0)
-    with pytest.raises(TypeError, match="uint8"):
+    with pytest.raises(ValueError, match="uint8"):
         reference_point(img.astype(float))
     with pytest.raises(ValueError, match="2-D"):
         reference_point(np.dstack([img, img, img]))
@@ -187,7 +187,7 @@ def test_locate_patch_argument_errors(background):
         locate_patch(background, tmpl, (50, 50), (None, 32))
     with pytest.raises(ValueError, match="previous_center"):
         locate_patch(background, tmpl, (1.0, 2.0, 3.0))
-    with pytest.raises(TypeError, match="uint8"):
+    with pytest.raises(ValueError, match="uint8"):
         locate_patch(background.astype(np.float32), tmpl)
 
 

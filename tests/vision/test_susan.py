@@ -106,11 +106,14 @@ def test_response_map_and_options():
 
 
 def test_tiny_and_bad_images():
-    assert susan_corners(np.zeros((3, 3), np.uint8)).shape == (0, 2)
-    assert susan_corners(np.zeros((0, 5), np.uint8)).shape == (0, 2)
+    assert susan_corners(np.zeros((7, 7), np.uint8)).shape == (0, 2)  # smallest accepted
+    with pytest.raises(ValueError, match="at least 7 × 7"):
+        susan_corners(np.zeros((3, 3), np.uint8))
+    with pytest.raises(ValueError, match="empty"):
+        susan_corners(np.zeros((0, 5), np.uint8))
     with pytest.raises(ValueError, match="2-D grey"):
         susan_corners(np.zeros((10, 10, 3), np.uint8))
-    with pytest.raises(TypeError, match="uint8"):
+    with pytest.raises(ValueError, match="uint8"):
         susan_corners(np.zeros((10, 10), np.float32))
     with pytest.raises(TypeError):
         susan_corners([[1, 2], [3, 4]])
