@@ -7,7 +7,8 @@ image took 42–49 s and 2.3 GB in ``susan_corners`` and in the snakes (issue 18
 result anyone waits for. Every public entry point of those modules therefore refuses images
 with more than :data:`MAX_IMAGE_PIXELS` pixels (4096 × 4096, 16.8 Mpx: 64 times the report's
 image, about 17 MB as uint8) with a :class:`ValueError` that states the limit, before any
-work or allocation.
+work or allocation. At the limit ``susan_corners`` takes about 12 s and 0.46 GB
+(measured on a shared 2-core machine; 2048² about 2 s, 512² 0.08 s).
 """
 
 from __future__ import annotations
