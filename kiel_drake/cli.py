@@ -81,7 +81,7 @@ def _meshcat(enabled: bool):
 def _check_out(path: str) -> Path:
     from kiel_drake.io import check_writable_dir
 
-    return check_writable_dir(Path(path), what="--out", log=_log)
+    return check_writable_dir(Path(path), what="--out", report=_log)
 
 
 # --------------------------------------------------------------------------- options
