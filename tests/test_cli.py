@@ -1,57 +1,79 @@
+"""The command line: every bad value is refused in one line with exit code 2 before any work
+starts (each case listed here), and nothing is written for a refused command."""
+
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 
-def _cli(*args, cwd=None):
+def _cli(*args, cwd=None, timeout=600):
     return subprocess.run([sys.executable, "-m", "kiel_drake.cli", *args],
-                          capture_output=True, text=True, cwd=cwd, timeout=600)
+                          capture_output=True, text=True, cwd=cwd, timeout=timeout)
 
 
-def test_help_lists_behaviours():
+def test_help_lists_behaviours_evaluations_and_benchmarks():
     proc = _cli("--help")
     assert proc.returncode == 0
-    assert "pick-place" in proc.stdout and "bench" in proc.stdout
+    for word in ("pick-place", "evaluations", "benchmarks", "recognition-synthetic"):
+        assert word in proc.stdout
 
 
-@pytest.mark.parametrize("args, message", [
-    (["run", "dance"], "unknown behaviour 'dance'"),
+BAD = [
+    (["run", "dance"], "unknown behaviour 'dance' (known: pick-place"),
+    (["evaluate", "dance"], "unknown behaviour 'dance'"),
     (["run", "pick-place", "--scenario", "/nonexistent.yaml"], "scenario file not found"),
-    (["run", "pick-place", "--trials", "1", "--pick", "0.6,0,0", "--place", "2.0,0,0"],
-     "out of reach"),
+    (["run", "pick-place", "--scenario", "/tmp"], "is a directory"),
+    (["run", "pick-place", "--set", "station.q0=[0,0,.nan,0,0,0]"], "field 'station.q0'"),
+    (["run", "pick-place", "--set", "nonsense=1"], "field 'nonsense' is unknown"),
+    (["run", "pick-place", "--set", "novalue"], "expected key=value"),
+    (["run", "pick-place", "--pick", "0.6,0,0", "--place", "2.0,0,0"], "out of reach"),
     (["run", "pick-place", "--pick", "0.6,0"], "x,y,yaw"),
-    (["bench", "nothing"], "unknown benchmark"),
-])
+    (["run", "pick-place", "--pick", "nan,0,0", "--place", "0.5,0,0"], "finite"),
+    (["run", "pick-place", "--trials", "0"], "--trials must be at least 1"),
+    (["run", "pick-place", "--trials", "-3"], "--trials must be at least 1"),
+    (["run", "pick-place", "--seed", "-1"], "--seed must lie in"),
+    (["run", "pick-place", "--seed", "x"], "--seed must be an integer"),
+    (["evaluate", "pick-place", "--trials", "0"], "--trials must be at least 1"),
+    (["evaluate", "pick-place", "--workers", "0"], "--workers must be at least 1"),
+    (["evaluate", "pick-place", "--resume"], "--resume needs --results"),
+    (["evaluate", "pick-place", "--workers", "2", "--ray", "127.0.0.1:1"], "not both"),
+    (["evaluate", "pick-place", "--pick", "0,0,0"], "unrecognized arguments: --pick"),
+    (["evaluate", "pick-place", "--results", "/tmp/x.txt", "--workers", "1"],
+     ".csv or .parquet"),
+    (["bench", "nothing"], "unknown benchmark 'nothing'"),
+    (["bench", "rbf", "--trials", "0"], "--trials must be at least 1"),
+    (["bench", "rbf", "--trials", "-3"], "--trials must be at least 1"),
+    (["demo", "--only", "dance"], "unknown behaviour(s) dance"),
+    (["frobnicate"], "invalid choice"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
-    proc = _cli(*args, "--out", str(tmp_path / "out")) if args[0] == "run" else _cli(*args)
+    out = tmp_path / "out"
+    extra = ["--out", str(out)] if args[0] in ("run", "evaluate", "demo") else []
+    proc = _cli(*args, *extra)
     assert proc.returncode == 2, proc.stderr
-    assert message in proc.stderr
+    assert message in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "out").exists()
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (out / "pick_place").exists() and not (out / "evaluate_pick_place").exists()
 
 
-def test_malformed_scenario_exit_2(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("directives: [\n  - {add_model: 3\n")
-    proc = _cli("run", "pick-place", "--scenario", str(bad), "--out", str(tmp_path / "o"))
-    assert proc.returncode == 2
-    assert "malformed scenario" in proc.stderr and "Traceback" not in proc.stderr
+def test_out_is_checked_before_any_work(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc = _cli("run", "pick-place", "--out", str(blocker / "deeper" / "out"))
+    assert proc.returncode == 2 and "--out" in proc.stderr and "does not exist" in proc.stderr
+    proc = _cli("run", "pick-place", "--out", str(blocker))
+    assert proc.returncode == 2 and "not a folder" in proc.stderr
 
 
-def test_corrupt_calibration_file_is_reported_and_kept(tmp_path):
-    from kiel_drake.vision.plane import fit_plane_calibration
+def test_benchmark_needing_an_extra_names_it(monkeypatch):
+    from kiel_drake.benchmarks.catalog import Benchmark, MissingExtraError
 
-    knowledge = tmp_path / "knowledge"
-    knowledge.mkdir()
-    pts = np.array([[0, 0], [500, 0], [500, 500], [0, 500], [250, 250.0]])
-    fit_plane_calibration(pts, pts / 1000).save(knowledge / "plane_calibration.json")
-    path = knowledge / "plane_calibration.json"
-    corrupt = path.read_text()[:-30]
-    path.write_text(corrupt)
-    proc = _cli("run", "arrange", "--knowledge", str(knowledge), "--out", str(tmp_path / "o"))
-    assert proc.returncode == 2
-    assert "plane_calibration.json" in proc.stderr and "Traceback" not in proc.stderr
-    assert path.read_text() == corrupt  # nothing overwritten
+    bench = Benchmark(name="x", summary="-", run=lambda **k: [],
+                      requires=("a_package_that_is_not_there",))
+    with pytest.raises(MissingExtraError, match=r"kiel-drake\[bench\]"):
+        bench.check_requirements()

@@ -64,4 +64,5 @@ def test_unwritable_out_is_a_one_line_error(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "demo", "--no-record",
                            "--out", str(blocker / "site")], capture_output=True, text=True)
     assert proc.returncode == 2
-    assert "not writable" in proc.stderr and "Traceback" not in proc.stderr
+    assert "--out" in proc.stderr and str(blocker) in proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1

@@ -82,9 +82,12 @@ def evaluate(behaviour: Behaviour, *, scenario: Any, out: Path, seeds: Sequence[
     shipped = ship(scenario)
     meta = {"behaviour": behaviour.name, "scenario": shipped.fingerprint,
             "options": json.dumps(options, sort_keys=True, default=str)}
-    out.mkdir(parents=True, exist_ok=True)
-    results = ResultsFile(results_path or out / "results.csv", meta, resume=resume,
-                          overwrite=results_path is None)
+    if results_path is not None:  # checked before anything is created
+        results = ResultsFile(results_path, meta, resume=resume)
+        out.mkdir(parents=True, exist_ok=True)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        results = ResultsFile(out / "results.csv", meta, resume=resume, overwrite=True)
     todo = [int(s) for s in seeds if int(s) not in results.done_seeds]
     if resume:
         log(f"resuming {results.path}: {len(seeds) - len(todo)} of {len(seeds)} trials done")
