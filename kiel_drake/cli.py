@@ -199,7 +199,7 @@ def command_bench(args) -> int:
 
     bench = get(args.name)
     bench.check_requirements()
-    rows = bench.run(seed=args.seed, trials=args.trials, log=_log)
+    rows = bench.run(seed=args.seed, trials=args.trials or bench.default_trials, log=_log)
     _print_table(rows, title=f"bench {bench.name}: {bench.summary}")
     return 0
 
@@ -277,7 +277,8 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmark a stage and print the figures")
     bench.add_argument("name", help=f"one of: {', '.join(BENCHMARKS)}")
     bench.add_argument("--seed", type=_seed, default=0)
-    bench.add_argument("--trials", type=_positive_int("--trials"), default=1)
+    bench.add_argument("--trials", type=_positive_int("--trials"), default=None,
+                       help="repetitions / trials (default: the benchmark's)")
     return parser
 
 

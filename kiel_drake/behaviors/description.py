@@ -246,8 +246,9 @@ class TrialRunner(Protocol):
 
     def run_trial(self, seed: int) -> dict[str, Any]:
         """Reset the Context, set up the scene of ``seed``, run one trial and return its
-        row: flat scalars with at least ``seed``, ``success`` (bool, from ground truth) and
-        ``reason`` (why it failed, ``""`` if it did not)."""
+        row: flat scalars with at least ``seed``, ``success`` (bool, from ground truth),
+        ``reason`` (why it failed, ``""`` if it did not) and ``wall_s`` (seconds spent in
+        ``Simulator.AdvanceTo``: the evaluation's own overhead is measured against it)."""
         ...
 
 

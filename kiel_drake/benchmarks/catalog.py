@@ -27,6 +27,8 @@ class Benchmark:
     run: Callable[..., list[dict[str, Any]]]  # run(*, seed, trials, log) -> rows
     requires: tuple[str, ...] = ()
     extra: str = "bench"
+    #: ``--trials`` when not given.
+    default_trials: int = 1
 
     def check_requirements(self) -> None:
         missing = [m for m in self.requires if importlib.util.find_spec(m) is None]
@@ -60,6 +62,12 @@ def _rbf(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     return rbf.run(seed=seed)
 
 
+def _scaling(*, seed: int = 0, trials: int = 8, log=print) -> list[dict]:
+    from kiel_drake.benchmarks import scaling
+
+    return scaling.run(seed=100 + seed, trials=trials, log=log)
+
+
 def _tracking(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     from kiel_drake.benchmarks import tracking
 
@@ -77,6 +85,8 @@ _STAGES = (
               run=_rbf),
     Benchmark(name="tracking", summary="gripper tracking rate and reference-point accuracy",
               run=_tracking),
+    Benchmark(name="evaluate", summary="evaluation wall time with 1 and 2 workers (arrange, "
+              "fridge): speedup, overhead per trial, memory", run=_scaling, default_trials=8),
 )
 
 #: All benchmarks by name: the behaviours' (named like the behaviour) and the stages'.

@@ -1,0 +1,76 @@
+"""``kiel-drake bench evaluate``: how evaluations scale with workers (report ch. 4 trained on
+a four-processor workstation; here trials and fits run on Ray).
+
+For each behaviour (default: arrange and fridge) the same seeds are evaluated with 1 worker
+(in this process) and with 2 workers (a local Ray), knowledge prepared once beforehand.
+Printed per run: wall time of the trials, speedup, the overhead per trial beyond the
+simulation itself (trial time minus the time spent in ``Simulator.AdvanceTo``), the memory
+of one worker, and whether both runs gave the same rows.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kiel_drake.behaviors.registry import get
+from kiel_drake.evaluation import TIMING_COLUMNS, evaluate
+
+__all__ = ["run", "scaling_rows"]
+
+
+def _comparable(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+def scaling_rows(name: str, *, trials: int = 8, seed: int = 100, out: Path,
+                 log: Callable[[str], None] = print, workers: Sequence[int] = (1, 2)
+                 ) -> list[dict[str, Any]]:
+    """One row per worker count for behaviour ``name``."""
+    behaviour = get(name)
+    scenario = behaviour.load_scenario(None, ())
+    seeds = list(range(seed, seed + trials))
+    out = Path(out) / f"scaling_{behaviour.key}"
+    # Learn the knowledge once (saved under out), so that both runs only load it.
+    assert behaviour.evaluation is not None
+    t0 = time.perf_counter()
+    behaviour.evaluation.prepare(out, scenario=scenario, seed=seed, log=log)
+    log(f"{name}: knowledge ready in {time.perf_counter() - t0:.0f} s")
+    rows, reference = [], None
+    for k in workers:
+        result = evaluate(behaviour, scenario=scenario, out=out, seeds=seeds, workers=k,
+                          log=log, progress=True)
+        trial = np.array([r.get("trial_s", np.nan) for r in result.rows], dtype=float)
+        sim = np.array([r.get("wall_s", np.nan) for r in result.rows], dtype=float)
+        same = reference is None or _comparable(result.rows) == _comparable(reference)
+        reference = reference or result.rows
+        rows.append({
+            "behaviour": name, "workers": k, "trials": len(result.rows),
+            "succeeded": result.summary["succeeded"],
+            "wall_s": round(result.wall_time, 1),
+            "trials_wall_s": round(result.wall_time - result.prepare_time, 1),
+            "per_trial_s": round(float(np.nanmean(trial)), 2),
+            "overhead_per_trial_s": round(float(np.nanmean(trial - sim)), 3),
+            "same_rows_as_1": same,
+        })
+    base = rows[0]["trials_wall_s"]
+    for row in rows:
+        row["speedup"] = round(base / row["trials_wall_s"], 2) if row["trials_wall_s"] else 0
+    rows[0]["worker_memory_mb"] = round(
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 0)
+    return rows
+
+
+def run(*, seed: int = 100, trials: int = 8, log: Callable[[str], None] = print,
+        behaviours: Sequence[str] = ("arrange", "fridge"), out: Path = Path("kiel_out")
+        ) -> list[dict[str, Any]]:
+    """The scaling rows of each behaviour in ``behaviours``."""
+    rows = []
+    for name in behaviours:
+        rows += scaling_rows(name, trials=trials, seed=seed, out=out, log=log)
+    return rows
