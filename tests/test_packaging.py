@@ -32,6 +32,14 @@ def test_wheel_contains_models(wheel):
         assert required in names, f"{required} missing from the wheel"
 
 
+def test_wheel_contains_every_module(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    source = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "kiel_drake").rglob("*.py"))
+    missing = [m for m in source if m not in names]
+    assert not missing, f"modules missing from the wheel (add their package to pyproject): " \
+                        f"{missing}"
+
+
 def test_models_resolve_from_installed_wheel(wheel, tmp_path):
     zipfile.ZipFile(wheel).extractall(tmp_path / "site")
     script = (
