@@ -47,6 +47,21 @@ a cumulative sum. The best few events are then re-evaluated exactly, as the vari
 1e-12 of the perimeter, i.e. breakpoints that coincide up to rounding, are given zero
 width), and the best is returned. The result is exact up to floating-point rounding.
 
+Speed: compiled with numba
+--------------------------
+Two 64-vertex polygons take about 0.1 ms (polygons in; under 0.05 ms for precomputed
+:class:`TurningFunction` objects), against 0.5–0.9 ms for the same algorithm in numpy: the
+numpy version is a few hundred small array operations, whose per-call overhead (about 1 µs
+each) was most of the time, and no rearrangement of them came near the 0.2 ms target. The
+loops therefore live in :mod:`kiel_drake.vision.turning_kernels`, compiled by numba
+(``cache=True``: the machine code is kept on disk, next to the module or in numba's
+user-wide cache directory, and compiled in memory when neither is writable). Compiling
+them takes 5–15 s once (then loading them about 1 s per process, most of it importing
+numba); numba is imported only when a turning function is first computed. The m·n events
+are still sorted by numpy (its vectorised sort beats numba's). The numpy versions stay
+(``_clean``, ``_segments_intersect_numpy``, ``_distance_numpy``): they run when numba
+cannot be imported, and the tests check the kernels against them.
+
 For matching one polygon against many, the quantities of a :class:`TurningFunction` that
 do not depend on the other polygon (jumps, integral, :attr:`TurningFunction.spread`) are
 computed once and cached, and :func:`turning_lower_bound` gives a bound
@@ -57,7 +72,8 @@ cannot be the best; not in the report or in Arkin et al.).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -76,6 +92,8 @@ _DUPLICATE_TOL = 1e-12  # relative to the polygon's extent
 _COLLINEAR_TOL = 1e-10  # |sin| of the angle between successive edges
 _SNAP_TOL = 1e-12  # strip width (fraction of the perimeter) treated as zero
 _MAX_CANDIDATES = 16
+_MAX_COORDINATE = 1e150  # products of two coordinates stay finite
+_MIN_EXTENT = 1e-150  # products of two extents stay above the smallest double
 _ONE = np.ones(1)
 _ZERO = np.zeros(1)
 
@@ -210,12 +228,66 @@ def _as_points(polygon: Any, name: str) -> np.ndarray:
         raise ValueError(f"{name}: expected an (N, 2) array of vertices, got shape {pts.shape}")
     pts = pts.astype(float)
     if not np.isfinite(pts).all():
-        raise ValueError(f"{name}: vertices contain NaN or infinite values")
+        raise ValueError(f"{name}: vertices contain NaN or infinite values (coordinates not "
+                         "finite)")
+    if pts.size and float(np.abs(pts).max()) > _MAX_COORDINATE:
+        raise ValueError(
+            f"{name}: coordinates too large (up to {float(np.abs(pts).max()):.3g}; expected "
+            f"|x|, |y| <= {_MAX_COORDINATE:.0e}, so that their products stay finite)"
+        )
     return pts
+
+
+def _checked_points(polygon: Any, name: str) -> tuple[np.ndarray, float]:
+    """Validated ``(N, 2)`` float vertices, N ≥ 3, not all equal, and their extent."""
+    pts = _as_points(polygon, name)
+    if pts.shape[0] < 3:
+        raise ValueError(f"{name}: expected at least 3 vertices, got {pts.shape[0]}")
+    extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
+    if extent == 0.0:
+        raise ValueError(f"{name}: all {pts.shape[0]} vertices coincide")
+    if extent < _MIN_EXTENT:
+        raise ValueError(f"{name}: the polygon's extent {extent:.3g} is too small to compute "
+                         f"with (expected at least {_MIN_EXTENT:.0e})")
+    return pts, extent
+
+
+@cache
+def _compiled() -> ModuleType | None:
+    """The numba kernels (:mod:`kiel_drake.vision.turning_kernels`), or None without numba."""
+    try:
+        from kiel_drake.vision import turning_kernels
+    except ImportError:  # numba missing or unusable: the numpy versions run
+        return None
+    return turning_kernels
+
+
+def _clean_error(status: int, i: int, j: int, name: str) -> ValueError:
+    """The error of a failed :func:`_clean`, by the kernels' status code."""
+    if status == 1:
+        return ValueError(f"{name}: the boundary doubles back on itself at vertex {i} (a 180° "
+                          "turn); expected a simple polygon")
+    if status == 2:
+        return ValueError(
+            f"{name}: fewer than 3 distinct, non-collinear vertices (a degenerate polygon)"
+        )
+    if status == 3:
+        return ValueError(f"{name}: edges {i} and {j} intersect or touch; expected a simple "
+                          "(non-self-intersecting) polygon")
+    return ValueError(f"{name}: the total turning is not 2π; not a simple polygon")
 
 
 def _segments_intersect(p: np.ndarray, tol: float) -> tuple[int, int] | None:
     """First pair of non-adjacent edges that intersect or touch, else None."""
+    kernels = _compiled()
+    if kernels is None:
+        return _segments_intersect_numpy(p, tol)
+    i, j = kernels.first_intersection(np.ascontiguousarray(p, dtype=float), float(tol))
+    return None if i < 0 else (int(i), int(j))
+
+
+def _segments_intersect_numpy(p: np.ndarray, tol: float) -> tuple[int, int] | None:
+    """:func:`_segments_intersect` in numpy (vectorised x sweep)."""
     n = p.shape[0]
     if n < 4:
         return None
@@ -316,9 +388,27 @@ def clean_polygon(polygon: Any, *, name: str = "polygon") -> np.ndarray:
         Not a numeric array.
     ValueError
         Wrong shape, NaN/inf, fewer than 3 distinct non-collinear vertices, an edge that
-        doubles back (180° turn), or a self-intersecting or self-touching boundary.
+        doubles back (180° turn), or a self-intersecting or self-touching boundary, or
+        coordinates too large (above 1e150) or a polygon too small (extent below 1e-150)
+        to compute with.
     """
-    return _clean(polygon, name)[0]
+    kernels = _compiled()
+    if kernels is None:
+        return _clean(polygon, name)[0]
+    return _turning_parts(kernels, polygon, name)[0]
+
+
+def _turning_parts(
+    kernels: ModuleType, polygon: Any, name: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """Cleaned vertices, breakpoints, angles, perimeter and area, by the numba kernel."""
+    pts, extent = _checked_points(polygon, name)
+    status, i, j, verts, sigma, angles, perimeter, area = kernels.turning_parts(
+        pts, _DUPLICATE_TOL * extent, _COLLINEAR_TOL, extent
+    )
+    if status:
+        raise _clean_error(int(status), int(i), int(j), name)
+    return verts, sigma, angles, float(perimeter), float(area)
 
 
 def _clean(
@@ -326,13 +416,8 @@ def _clean(
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, float] | None]:
     """:func:`clean_polygon`, and the edge vectors, their lengths, the exterior angles at
     the vertices and twice the area of the result (None when the order had to be
-    reversed)."""
-    pts = _as_points(polygon, name)
-    if pts.shape[0] < 3:
-        raise ValueError(f"{name}: expected at least 3 vertices, got {pts.shape[0]}")
-    extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
-    if extent == 0.0:
-        raise ValueError(f"{name}: all {pts.shape[0]} vertices coincide")
+    reversed). The numpy version of the kernel ``turning_kernels.turning_parts``."""
+    pts, extent = _checked_points(polygon, name)
     dup_tol = _DUPLICATE_TOL * extent
     while True:
         if pts.shape[0] < 3:
@@ -352,29 +437,20 @@ def _clean(
             break
         spike = flat & (dot < 0)
         if spike.any():
-            k = int(spike.nonzero()[0][0])
-            raise ValueError(
-                f"{name}: the boundary doubles back on itself at vertex {k} (a 180° turn); "
-                "expected a simple polygon"
-            )
+            raise _clean_error(1, int(spike.nonzero()[0][0]), -1, name)
         if not flat.any():
             break
         pts = pts[~flat]
     if pts.shape[0] < 3 or flat.all():
-        raise ValueError(
-            f"{name}: fewer than 3 distinct, non-collinear vertices (a degenerate polygon)"
-        )
+        raise _clean_error(2, -1, -1, name)
     turns = np.arctan2(cross, dot)  # exterior angles
     # turning one way only and by 2π in all: convex, hence simple (no pair test needed)
     convex = ((cross > 0).all() or (cross < 0).all()) and abs(
         abs(float(turns.sum())) - TWO_PI
     ) < 1e-6
-    hit = None if convex else _segments_intersect(pts, tol=1e-12 * extent * extent)
+    hit = None if convex else _segments_intersect_numpy(pts, tol=1e-12 * extent * extent)
     if hit is not None:
-        raise ValueError(
-            f"{name}: edges {hit[0]} and {hit[1]} intersect or touch; expected a simple "
-            "(non-self-intersecting) polygon"
-        )
+        raise _clean_error(3, hit[0], hit[1], name)
     x, y = pts[:, 0], pts[:, 1]
     area2 = float(np.dot(x, _nxt(y)) - np.dot(_nxt(x), y))
     if area2 < 0:
@@ -401,6 +477,22 @@ def turning_function(polygon: Any) -> TurningFunction:
     TypeError, ValueError
         As :func:`clean_polygon`.
     """
+    kernels = _compiled()
+    if kernels is not None:
+        pts, sigma, angles, perimeter, area = _turning_parts(kernels, polygon, "polygon")
+    else:
+        pts, sigma, angles, perimeter, area = _turning_parts_numpy(polygon)
+    sigma.setflags(write=False)
+    angles.setflags(write=False)
+    pts.setflags(write=False)
+    return TurningFunction(
+        breakpoints=sigma, angles=angles, perimeter=perimeter, vertices=pts, area=area
+    )
+
+
+def _turning_parts_numpy(polygon: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float,
+                                                 float]:
+    """:func:`_turning_parts` in numpy."""
     pts, parts = _clean(polygon, "polygon")
     if parts is None:
         edges = _nxt(pts) - pts
@@ -422,12 +514,7 @@ def turning_function(polygon: Any) -> TurningFunction:
     total = float(turns.sum())
     if abs(total - TWO_PI) > 1e-6:  # pragma: no cover - excluded by clean_polygon
         raise ValueError(f"polygon: total turning {total:.6f} rad, expected 2π; not simple")
-    sigma.setflags(write=False)
-    angles.setflags(write=False)
-    pts.setflags(write=False)
-    return TurningFunction(
-        breakpoints=sigma, angles=angles, perimeter=perimeter, vertices=pts, area=area
-    )
+    return pts, sigma, angles, perimeter, area
 
 
 def _as_turning(obj: Any, name: str) -> TurningFunction:
@@ -569,6 +656,20 @@ def turning_distance(poly_a: Any, poly_b: Any) -> TurningMatch:
     """
     a = _as_turning(poly_a, "poly_a")
     b = _as_turning(poly_b, "poly_b")
+    kernels = _compiled()
+    if kernels is None:
+        return _distance_numpy(a, b)
+    t, keys = kernels.event_keys(a.breakpoints, b.breakpoints)
+    keys.sort()
+    var, phi, shift = kernels.distance_from_events(
+        a.breakpoints, a.angles, b.breakpoints, b.angles, t, keys, _MAX_CANDIDATES, _SNAP_TOL
+    )
+    return TurningMatch(distance=float(np.sqrt(var)), rotation=_wrap_angle(float(phi)),
+                        shift=float(shift))
+
+
+def _distance_numpy(a: TurningFunction, b: TurningFunction) -> TurningMatch:
+    """:func:`turning_distance` of two turning functions, in numpy."""
     ts, g = _event_values(a, b)
     g_all = np.concatenate((g[-1:], g))  # t = 0 is the same event as t = 1
     t_all = np.concatenate((_ZERO, ts))

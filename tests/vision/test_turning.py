@@ -406,3 +406,86 @@ def test_convex_shortcut_still_rejects_a_twice_winding_star():
         clean_polygon(pentagram[::-1])
     tf = turning_function(pentagon[::-1])  # convex, clockwise: accepted and reversed
     assert tf.area > 0 and np.sum(tf.jumps) == pytest.approx(2 * np.pi)
+
+
+# ---------------------------------------------------------------- compiled kernels vs numpy
+def test_numba_kernels_are_in_use():
+    from kiel_drake.vision import turning
+
+    assert turning._compiled() is not None  # numba is a dependency: the fast path runs
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=SEEDS)
+def test_compiled_distance_equals_the_numpy_version(seed):
+    from kiel_drake.vision import turning
+
+    rng = np.random.default_rng(seed)
+    n_a, n_b = (int(rng.integers(3, 40)) for _ in range(2))
+    a = turning_function(random_polygon(rng, n_a))
+    b = turning_function(random_polygon(rng, n_b))
+    if seed % 4 == 0:  # regular polygons: many coinciding events and equal minima
+        ang = np.arange(n_a) * 2 * np.pi / n_a
+        a = turning_function(np.column_stack((np.cos(ang), np.sin(ang))))
+        b = turning_function(np.roll(a.vertices, int(rng.integers(0, n_a)), axis=0) @ rot(0.3))
+    fast = turning_distance(a, b)
+    slow = turning._distance_numpy(a, b)
+    assert fast.distance == pytest.approx(slow.distance, abs=1e-9)
+    if slow.distance > 1e-6:  # at zero distance every equal minimum is as good
+        assert fast.shift == pytest.approx(slow.shift, abs=1e-9)
+        assert abs(wrap(fast.rotation - slow.rotation)) < 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=SEEDS)
+def test_compiled_turning_function_equals_the_numpy_version(seed):
+    from kiel_drake.vision import turning
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 14))
+    kind = seed % 4
+    if kind == 0:  # integer grid: repeated, collinear, touching vertices
+        p = rng.integers(0, 4, (n, 2)).astype(float)
+    elif kind == 1:
+        p = rng.normal(size=(n, 2))
+    elif kind == 2:
+        p = random_polygon(rng, n)[::-1]  # clockwise
+    else:  # with repeated and collinear vertices inserted
+        q = random_polygon(rng, n)
+        p = np.repeat(q, 2, axis=0)
+        p[1::2] = 0.5 * (q + np.roll(q, -1, axis=0))
+        p = np.insert(p, 0, p[0], axis=0)
+    try:
+        ref = turning._turning_parts_numpy(p)
+    except ValueError as err:
+        with pytest.raises(ValueError) as got:
+            turning_function(p)
+        assert str(got.value) == str(err)
+        return
+    tf = turning_function(p)
+    np.testing.assert_allclose(tf.vertices, ref[0], rtol=0, atol=0)
+    np.testing.assert_allclose(tf.breakpoints, ref[1], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(tf.angles, ref[2], rtol=0, atol=1e-12)
+    assert tf.perimeter == pytest.approx(ref[3], rel=1e-14)
+    assert tf.area == pytest.approx(ref[4], rel=1e-12)
+    np.testing.assert_array_equal(clean_polygon(p), turning._clean(p, "polygon")[0])
+
+
+def test_compiled_simplicity_check_equals_the_numpy_version():
+    from kiel_drake.vision.turning import _segments_intersect, _segments_intersect_numpy
+
+    rng = np.random.default_rng(11)
+    for k in range(300):
+        n = int(rng.integers(4, 60))
+        p = (rng.integers(0, 6, (n, 2)).astype(float) if k % 2 else rng.normal(size=(n, 2)))
+        assert _segments_intersect(p, 1e-12) == _segments_intersect_numpy(p, 1e-12)
+
+
+@pytest.mark.parametrize("scale, match", [(1e200, "too large"), (1e-200, "too small")])
+def test_coordinates_out_of_range_are_named(scale, match):
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float) * scale
+    with pytest.raises(ValueError, match=match):
+        turning_function(square)
+    with pytest.raises(ValueError, match=match):
+        turning_distance(SHAPES["arch"], square)
+    assert turning_function(square / scale * 1e100).area == pytest.approx(1e200)
