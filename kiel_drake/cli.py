@@ -401,6 +401,140 @@ for _name, _text in (("spanner", "stereo tracking rate and calibration on render
         BENCHES[_name] = (_text, _helper_bench(_name))
 
 
+# --------------------------------------------------------------------------- model, recognise
+# Recognition for a user's own parts and images (issue 17). One block: the parser-adding
+# function and its handlers, which call kiel_drake.vision.image_recognition.
+LIBRARY_FILE = "models.json"
+
+
+def add_recognition_commands(sub) -> None:
+    """Add ``model add``, ``model list`` and ``recognise`` to the subparsers ``sub``."""
+    polarity = dict(choices=["auto", "dark-on-light", "light-on-dark"], default="auto",
+                    help="dark parts on a light background or the reverse (default: decided "
+                         "by the image border)")
+    threshold = dict(type=float, default=None,
+                     help="grey level (0-255) between parts and background (default Otsu's)")
+    library = dict(help=f"folder of the model library ({LIBRARY_FILE}), or the .json file")
+    model = sub.add_parser("model", help="make models from image files, list a library")
+    actions = model.add_subparsers(dest="model_command", required=True, metavar="{add,list}")
+    add = actions.add_parser("add", help="add a model from an image of the part alone")
+    add.add_argument("name", help="model name")
+    add.add_argument("image", help="PNG or JPEG file (grey or colour) of the part alone")
+    add.add_argument("--library", default=str(Path("kiel_out") / "knowledge"),
+                     **{**library, "help": library["help"] + " (default kiel_out/knowledge)"})
+    add.add_argument("--threshold", **threshold)
+    add.add_argument("--polarity", **polarity)
+    add.set_defaults(handler=run_model_add)
+    listing = actions.add_parser("list", help="the models, their mirror images and acceptance")
+    listing.add_argument("--library", required=True, **library)
+    listing.set_defaults(handler=run_model_list)
+    rec = sub.add_parser("recognise", help="recognise the parts in image files")
+    rec.add_argument("images", nargs="+", metavar="IMAGE", help="PNG or JPEG files")
+    rec.add_argument("--library", required=True, **library)
+    rec.add_argument("--out", default="kiel_out",
+                     help="folder for the annotated images (default ./kiel_out)")
+    rec.add_argument("--threshold", **threshold)
+    rec.add_argument("--polarity", **polarity)
+    rec.set_defaults(handler=run_recognise)
+
+
+def _library_path(text: str) -> Path:
+    path = Path(text)
+    return path if path.suffix == ".json" else path / LIBRARY_FILE
+
+
+def _file_stem(name: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "model"
+
+
+def _print_notes(notes: Sequence[str], prefix: str) -> None:
+    for note in notes:
+        print(f"kiel-drake: {prefix}{note}", file=sys.stderr)
+
+
+def run_model_add(args) -> int:
+    import warnings
+
+    import cv2
+
+    from kiel_drake.vision.image_files import read_image
+    from kiel_drake.vision.image_recognition import figure_to_rgb, model_figure, model_from_image
+    from kiel_drake.vision.recognition import ModelLibrary, ResolutionWarning
+
+    if not args.name.strip():
+        raise CommandError("a model name must not be empty")
+    path = _library_path(args.library)
+    library = ModelLibrary.load(path) if path.exists() else ModelLibrary()
+    if args.name in library:
+        raise CommandError(f"model '{args.name}' is already in {path}")
+    image = read_image(args.image)
+    try:
+        model = model_from_image(args.name, image, threshold=args.threshold,
+                                 polarity=args.polarity)
+    except ValueError as err:
+        raise CommandError(f"{args.image}: {err}") from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ResolutionWarning)
+        library.add(model)
+    library.save(path)
+    picture = path.parent / f"{_file_stem(args.name)}.png"
+    figure = figure_to_rgb(model_figure(model, image, library))
+    write_png(picture, cv2.cvtColor(figure, cv2.COLOR_RGB2BGR))
+    print_table(library.acceptance_rows(),
+                title=f"model '{args.name}' added: {len(library)} model(s) in {path}")
+    print(f"contour and turning function in {picture}")
+    _print_notes([str(w.message) for w in caught if issubclass(w.category, ResolutionWarning)],
+                 "warning: ")
+    return 0
+
+
+def run_model_list(args) -> int:
+    from kiel_drake.vision.recognition import ModelLibrary
+
+    path = _library_path(args.library)
+    library = ModelLibrary.load(path)
+    print_table(library.acceptance_rows(), title=f"{len(library)} model(s) in {path}")
+    _print_notes(library.confusions(), "note: ")
+    return 0
+
+
+def run_recognise(args) -> int:
+    import cv2
+
+    from kiel_drake.vision.image_files import read_image
+    from kiel_drake.vision.image_recognition import draw_recognitions, recognise_image
+    from kiel_drake.vision.recognition import ModelLibrary
+
+    library = ModelLibrary.load(_library_path(args.library))
+    images = [(Path(p), read_image(p)) for p in args.images]  # a bad file: nothing written
+    out = Path(args.out)
+    rows, written = [], []
+    for path, image in images:
+        recognitions = recognise_image(image, library, threshold=args.threshold,
+                                       polarity=args.polarity)
+        if not recognitions:
+            rows.append({"image": path.name, "object": "-", "model": "-", "d_O": "-",
+                         "rotation_deg": "-", "u_px": "-", "v_px": "-",
+                         "result": "no object found"})
+        for k, r in enumerate(recognitions):
+            rows.append({
+                "image": path.name, "object": k, "model": r.candidate or "-",
+                "d_O": r.distance if r.candidate else "-",
+                "rotation_deg": float(np.degrees(r.rotation)) if r.candidate else "-",
+                "u_px": float(r.centroid[0]), "v_px": float(r.centroid[1]),
+                "result": "accepted" if r.accepted else f"refused: {r.refusal}",
+            })
+        target = out / f"{_file_stem(path.stem)}_recognised.png"
+        drawn = draw_recognitions(image, recognitions, library)
+        written.append(write_png(target, cv2.cvtColor(drawn, cv2.COLOR_RGB2BGR)))
+    print_table(rows, title=f"recognised against {len(library)} model(s)")
+    print(f"annotated images in {out}/")
+    return 0
+# ------------------------------------------------------------------ end of model, recognise
+
+
 # --------------------------------------------------------------------------- main
 def _parser() -> argparse.ArgumentParser:
     behaviours = "\n".join(f"  {k:12s} {v[0]}" for k, v in BEHAVIOURS.items())
@@ -413,7 +547,8 @@ def _parser() -> argparse.ArgumentParser:
         f"benchmarks (kiel-drake bench NAME):\n{benches}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{demo,run,evaluate,bench}")
+    sub = parser.add_subparsers(dest="command", required=True,
+                                metavar="{demo,run,evaluate,bench,model,recognise}")
     run = sub.add_parser("run", help="run a behaviour on its default scene")
     run.add_argument("behaviour", help=f"one of: {', '.join(BEHAVIOURS)}")
     run.add_argument("--meshcat", action="store_true", help="show the episode in Meshcat")
@@ -451,6 +586,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--trials", type=int, default=1)
     bench.add_argument("--scenario", default=None, help="scenario YAML file")
+    add_recognition_commands(sub)
     return parser
 
 
@@ -458,6 +594,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "handler", None) is not None:  # model, recognise
+            return args.handler(args)
         if args.command == "run":
             if args.behaviour not in BEHAVIOURS:
                 raise CommandError(

@@ -48,27 +48,73 @@ Conventions
   refined together (one k-d tree, the same result as one by one).
 * Objects that touch the image border (``whole`` False) are reported unmatched unless
   ``skip_partial=False``.
+
+Acceptance from the library itself (not in the report)
+------------------------------------------------------
+One threshold for every model cannot serve parts that lie closer to each other, or to
+their own mirror image, than that threshold. A :class:`ModelLibrary` therefore derives each
+model's acceptance from the distances that matter:
+
+* **Spread** ``ν_m`` of a model: how far images of the part itself scatter from its model
+  at the model image's resolution. It is measured, not assumed (:func:`model_spread`): the
+  model's polygon is drawn again, anti-aliased, at 8 rotations and sub-pixel offsets, with
+  a little blur and noise, extracted as every image is, and ``ν_m`` is the largest
+  ``d_O`` of these views to the model. (On the synthetic benchmark it comes within
+  0.05 of the largest ``d_O`` of 40 instances of each report model, those at scales
+  0.85–1.15: 0.055 / 0.083 for the triangle, 0.09 / 0.13 for the half circle, 0.13 / 0.08
+  for the arch, 0.19 / 0.20 for the spanner, 0.09 / 0.09 for the nut.)
+* **Mirror image**: the model reflected (:func:`mirror_model`). When it lies farther than
+  ``1.5 ν_m`` from the model (``d2``; mirror images have the same size) the part is
+  *chiral* and its mirror image goes into the library as a **negative**: a model that is
+  never reported, only used to refuse (an object nearest to a negative is refused). Closer
+  than that the part is taken as mirror-symmetric at this resolution (for a symmetric part
+  the distance is the asymmetry of the polygon approximations, below ``ν_m``; the margin
+  1.5 keeps a symmetric part from refusing its own images). A mirror image that another
+  model already stands for (within either's spread) is not kept as a negative.
+* **Acceptance** ``τ_m = min(0.33, ½ · min_n d_O(m, n))`` over every other model and
+  kept negative n. Half the distance: if ``d_O(o, m) ≤ ½ d_O(m, n)`` then
+  ``d_O(o, n) ≥ ½ d_O(m, n) ≥ d_O(o, m)`` (triangle inequality of d2, Arkin et al.; the
+  area term of eq. 6 only adds to both), so an accepted object is never nearer to another
+  known shape than to its model. The cap is the data-chosen :data:`DEFAULT_THRESHOLD`,
+  which keeps unknown distractors out. Model-to-model distances use ``ω = 0.1``.
+* **Resolution warning**: two models, or a model and its mirror image, whose distance is
+  below twice the larger spread (``τ`` would then be below the spread, so genuine images
+  get refused) cannot be told apart at this camera resolution; adding them emits a
+  :class:`ResolutionWarning` naming both. (A mirror image within ``ν_m`` is the part
+  itself: no warning.)
+
+:meth:`ModelLibrary.acceptance_rows` prints these figures. :func:`recognise` accepts an
+object as model m when m is the nearest of all models and negatives and ``d_O ≤ τ_m``;
+``threshold=`` a number restores one threshold for all models (negatives still refuse).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
+import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from kiel_drake import store
-from kiel_drake.vision.contours import FlatObject
+from kiel_drake.vision.contours import FlatObject, extract_objects
 from kiel_drake.vision.turning import TurningFunction, turning_distance, turning_function
 
 __all__ = [
     "ObjectModel",
     "ModelLibrary",
+    "Acceptance",
     "Recognition",
+    "ResolutionWarning",
     "model_from_object",
+    "mirror_model",
+    "model_spread",
     "area_term",
     "object_distance",
     "recognise",
@@ -103,7 +149,11 @@ as a nut. The mirror image of the triangle is at ``d_O`` ≈ 0.42.
 """
 DEFAULT_CIRCULARITY_TOLERANCE = 0.2
 LIBRARY_KIND = "model_library"
-LIBRARY_VERSION = 1
+LIBRARY_VERSION = 2  # 2: with each model's spread; version-1 files (without) still load
+CHIRAL_FACTOR = 1.5
+"""A mirror image farther than this many spreads from its model makes the model chiral."""
+SPREAD_VIEWS = 8
+"""Views drawn by :func:`model_spread`."""
 _FLIP_V = np.array([1.0, -1.0])
 # defaults of refine_rotation, also used by recognise
 _REFINE_ITERATIONS, _REFINE_MAX_POINTS, _REFINE_TOLERANCE = 10, 400, 1e-5
@@ -287,26 +337,261 @@ def object_distance(model_a: ObjectModel | FlatObject, model_b: ObjectModel | Fl
     return float(np.hypot(d2, area_term(a.area, b.area, omega)))
 
 
+class ResolutionWarning(UserWarning):
+    """Two models, or a model and its mirror image, cannot be told apart at this camera
+    resolution (see the module docstring)."""
+
+
+def mirror_model(model: ObjectModel, name: str | None = None) -> ObjectModel:
+    """The mirror image of a model: reflected about the vertical line through its centre.
+
+    Parameters
+    ----------
+    model : ObjectModel
+    name : str, optional
+        Name of the mirror model; default ``"<name> (mirror image)"``.
+
+    Returns
+    -------
+    ObjectModel
+        Same area, centre, circularity; polygon and boundary reflected (``u ↦ 2 c_u − u``)
+        and reordered so that the interior stays on the left.
+    """
+    if not isinstance(model, ObjectModel):
+        raise TypeError(f"model: expected an ObjectModel, got {type(model).__name__}")
+    cu = float(model.centroid[0])
+
+    def reflect(points: np.ndarray) -> np.ndarray:
+        out = np.asarray(points, dtype=float)[::-1].copy()
+        out[:, 0] = 2.0 * cu - out[:, 0]
+        return out
+
+    return _model(name or f"{model.name} (mirror image)", reflect(model.polygon), model.area,
+                  model.centroid, reflect(model.boundary))
+
+
+def _draw_outline(outline: np.ndarray, rotation: float, offset: np.ndarray,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Grey image of an outline (relative to its centre) rotated on screen, anti-aliased by
+    4× supersampling, lightly blurred and noisy: a bright part on a dark table."""
+    c, s = np.cos(rotation), np.sin(rotation)
+    pts = outline @ np.array([[c, s], [-s, c]]).T
+    size = int(np.ceil(3.0 * float(np.abs(pts).max()))) + 17  # the part covers < 35 %
+    pts = pts + 0.5 * size + offset
+    ss = 4
+    fine = np.zeros((size * ss, size * ss), np.uint8)
+    shift = 4
+    fixed = np.round(((pts + 0.5) * ss - 0.5) * (1 << shift)).astype(np.int32)
+    cv2.fillPoly(fine, [fixed], 255, cv2.LINE_8, shift)
+    cover = cv2.resize(fine, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32)
+    image = cv2.GaussianBlur(60.0 + cover * (130.0 / 255.0), (0, 0), 0.7)
+    image += rng.normal(0.0, 2.0, image.shape).astype(np.float32)
+    return np.clip(np.round(image), 0, 255).astype(np.uint8)
+
+
+def model_spread(model: ObjectModel, views: int = SPREAD_VIEWS, seed: int = 0) -> float:
+    """How far images of a part scatter from its model at the model image's resolution.
+
+    The model's polygon is drawn again (anti-aliased, blur 0.7 px, noise 2 grey levels,
+    contrast 130, the part covering at most a third of the image's side) at ``views``
+    rotations ``0.37 + 2πk/views`` with random sub-pixel offsets, each image goes through
+    :func:`~kiel_drake.vision.contours.extract_objects`, and the largest ``d_O`` (eq. 6) of
+    a view to the model is returned. Not in the report (see the module docstring).
+
+    Parameters
+    ----------
+    model : ObjectModel
+    views : int
+        Number of views (≥ 1).
+    seed : int
+        Seed of the offsets and noise (the result is deterministic).
+
+    Returns
+    -------
+    float
+        ``ν_m ≥ 0``; ``inf`` when no view could be extracted (a part too small to see).
+    """
+    if not isinstance(model, ObjectModel):
+        raise TypeError(f"model: expected an ObjectModel, got {type(model).__name__}")
+    if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or views < 1:
+        raise ValueError(f"views: expected an int >= 1, got {views!r}")
+    rng = np.random.default_rng(seed)
+    outline = np.asarray(model.polygon, dtype=float) - model.centroid
+    worst = -1.0
+    for k in range(int(views)):
+        image = _draw_outline(outline, 0.37 + 2.0 * np.pi * k / views, rng.uniform(0, 1, 2),
+                              rng)
+        found = [o for o in extract_objects(image, polarity="bright", background_size=0)
+                 if o.whole]
+        if not found:
+            continue
+        try:
+            d2 = turning_distance(model.turning, found[0].turning).distance
+        except ValueError:  # a view whose polygon is not simple: not a measurement
+            continue
+        worst = max(worst, float(np.hypot(d2, _area_term(model.area, found[0].area,
+                                                          DEFAULT_OMEGA))))
+    return worst if worst >= 0.0 else float("inf")
+
+
+@dataclass(frozen=True)
+class Acceptance:
+    """A model's acceptance and the figures it comes from (see the module docstring).
+
+    Attributes
+    ----------
+    model : str
+    threshold : float
+        ``τ_m``: an object is accepted as the model when it is nearest to it (of all models
+        and negatives) and ``d_O ≤ τ_m``.
+    spread : float
+        ``ν_m`` (:func:`model_spread`).
+    mirror_distance : float
+        ``d2`` between the model and its mirror image.
+    chiral : bool
+        The mirror image is a negative of the library.
+    nearest : str or None
+        The nearest other model or negative (None when there is none).
+    nearest_distance : float
+        ``d_O`` to it (``inf`` when there is none).
+    rule : str
+        Which term set ``τ_m``: ``"half the distance to <nearest>"`` or ``"the cap 0.33"``.
+    """
+
+    model: str
+    threshold: float
+    spread: float
+    mirror_distance: float
+    chiral: bool
+    nearest: str | None
+    nearest_distance: float
+    rule: str
+
+
 class ModelLibrary:
-    """An ordered collection of object models with unique names, saved via ``store``.
+    """Object models with unique names, their mirror-image negatives and per-model
+    acceptance (see the module docstring); saved via ``store``.
 
     Parameters
     ----------
     models : iterable of ObjectModel, optional
+        Added in order with :meth:`add` (which warns about models it cannot tell apart).
     """
 
     def __init__(self, models: Iterable[ObjectModel] = ()) -> None:
         self._models: dict[str, ObjectModel] = {}
+        self._spreads: dict[str, float] = {}
+        self._mirrors: dict[str, ObjectModel] = {}  # of every model, chiral or not
+        self._distances: dict[tuple[str, str], float] = {}  # keys "name" or "~name"
+        self._acceptance: dict[str, Acceptance] = {}
+        self._negatives: list[str] = []
         for m in models:
             self.add(m)
 
-    def add(self, model: ObjectModel) -> None:
-        """Add a model; raises ValueError if its name is taken."""
+    def add(self, model: ObjectModel, *, spread: float | None = None,
+            warn: bool = True) -> None:
+        """Add a model; raises ValueError if its name is taken.
+
+        Measures its spread (:func:`model_spread`, unless ``spread`` is given), makes its
+        mirror image, updates every model's acceptance and, with ``warn``, emits a
+        :class:`ResolutionWarning` for each model (or the mirror image) that the new model
+        cannot be told apart from at this resolution.
+        """
         if not isinstance(model, ObjectModel):
             raise TypeError(f"model: expected an ObjectModel, got {type(model).__name__}")
         if model.name in self._models:
             raise ValueError(f"model '{model.name}' is already in the library")
-        self._models[model.name] = model
+        if spread is None:
+            spread = model_spread(model)
+        else:
+            spread = _nonnegative_or_inf(spread, "spread")
+        name = model.name
+        mirror = mirror_model(model)
+        shapes = self._shapes()
+        self._models[name] = model
+        self._spreads[name] = spread
+        self._mirrors[name] = mirror
+        new = {name: model, "~" + name: mirror}
+        for key, shape in new.items():
+            for other_key, other in shapes.items():
+                d = object_distance(shape, other)
+                self._distances[(key, other_key)] = self._distances[(other_key, key)] = d
+        d_mirror = turning_distance(model.turning, mirror.turning).distance
+        self._distances[(name, "~" + name)] = self._distances[("~" + name, name)] = d_mirror
+        self._refresh()
+        if warn:
+            for message in self._confusions(name, [n for n in self._models if n != name]):
+                warnings.warn(message, ResolutionWarning, stacklevel=2)
+
+    def _shapes(self) -> dict[str, ObjectModel]:
+        """Every model and every mirror image, keyed ``name`` and ``~name``."""
+        out: dict[str, ObjectModel] = dict(self._models)
+        out.update({"~" + k: v for k, v in self._mirrors.items()})
+        return out
+
+    def _refresh(self) -> None:
+        """Negatives and acceptance of every model from the stored distances."""
+        negatives = []
+        for name in self._models:
+            nu = self._spreads[name]
+            if not self._distances[(name, "~" + name)] > CHIRAL_FACTOR * nu:
+                continue  # mirror-symmetric at this resolution
+            covered = any(
+                self._distances[("~" + name, other)] <= max(nu, self._spreads[other])
+                for other in self._models if other != name
+            )
+            if not covered:  # no other model stands for the mirror image
+                negatives.append(name)
+        self._negatives = negatives
+        rivals = list(self._models) + ["~" + n for n in negatives]
+        table = {}
+        for name in self._models:
+            best_key, best = None, float("inf")
+            for key in rivals:
+                if key != name and self._distances[(name, key)] < best:
+                    best_key, best = key, self._distances[(name, key)]
+            threshold = min(DEFAULT_THRESHOLD, 0.5 * best)
+            nearest = None if best_key is None else self._label(best_key)
+            rule = (f"half the distance to {nearest}" if 0.5 * best < DEFAULT_THRESHOLD
+                    else f"the cap {DEFAULT_THRESHOLD}")
+            table[name] = Acceptance(
+                model=name, threshold=float(threshold), spread=float(self._spreads[name]),
+                mirror_distance=float(self._distances[(name, "~" + name)]),
+                chiral=name in negatives, nearest=nearest, nearest_distance=float(best),
+                rule=rule)
+        self._acceptance = table
+
+    @staticmethod
+    def _label(key: str) -> str:
+        return f"the mirror image of '{key[1:]}'" if key.startswith("~") else f"'{key}'"
+
+    def _confusions(self, name: str, others: Iterable[str]) -> list[str]:
+        """Messages for its mirror image and those of ``others`` that model ``name`` cannot be
+        told apart from."""
+        out = []
+        nu = self._spreads[name]
+        d_mirror = self._distances[(name, "~" + name)]
+        if nu < d_mirror < 2.0 * nu:
+            kept = name in self._negatives
+            out.append(
+                f"model '{name}' and its mirror image cannot be told apart at this camera "
+                f"resolution: they are {d_mirror:.3f} apart (d2) and images of '{name}' "
+                f"scatter up to {nu:.3f} from it; "
+                + (f"mirrored parts are refused, and so are images of '{name}' farther than "
+                   f"{self._acceptance[name].threshold:.3f}" if kept else
+                   "its mirror image is not kept as a negative (too close), so mirrored parts "
+                   f"may be accepted as '{name}'"))
+        for other in others:
+            d = self._distances[(name, other)]
+            spread = max(nu, self._spreads[other])
+            if d < 2.0 * spread:
+                out.append(
+                    f"models '{name}' and '{other}' cannot be told apart at this camera "
+                    f"resolution: they are {d:.3f} apart (d_O) and their images scatter up "
+                    f"to {spread:.3f}; objects farther than "
+                    f"{self._acceptance[name].threshold:.3f} from '{name}' or "
+                    f"{self._acceptance[other].threshold:.3f} from '{other}' are refused")
+        return out
 
     def __len__(self) -> int:
         return len(self._models)
@@ -328,44 +613,199 @@ class ModelLibrary:
         """Model names in insertion order."""
         return list(self._models)
 
+    @property
+    def negatives(self) -> list[ObjectModel]:
+        """The mirror images kept as negatives (never reported, only used to refuse)."""
+        return [self._mirrors[n] for n in self._negatives]
+
+    def negative_of(self, negative: ObjectModel) -> str:
+        """The model whose mirror image ``negative`` (one of :attr:`negatives`) is."""
+        for name in self._negatives:
+            if self._mirrors[name] is negative:
+                return name
+        raise KeyError(f"{negative.name!r} is not a negative of this library")
+
+    def acceptance(self, name: str) -> Acceptance:
+        """The acceptance of model ``name`` and the figures behind it."""
+        self[name]  # a clear KeyError for an unknown name
+        return self._acceptance[name]
+
+    def threshold(self, name: str) -> float:
+        """``τ_m`` of model ``name`` (:meth:`acceptance`)."""
+        return self.acceptance(name).threshold
+
+    def spread(self, name: str) -> float:
+        """``ν_m`` of model ``name`` (:func:`model_spread`)."""
+        return self.acceptance(name).spread
+
+    def confusions(self) -> list[str]:
+        """Every pair of models, or model and mirror image, that cannot be told apart (the
+        messages :meth:`add` warns with), each pair once."""
+        names = self.names
+        return [message for k, name in enumerate(names)
+                for message in self._confusions(name, names[k + 1:])]
+
+    def acceptance_rows(self) -> list[dict]:
+        """One row per model (for printing): its spread, the distance to its mirror image
+        and what became of it (``negative``, ``symmetric``, or ``a model`` when another
+        model stands for it), the nearest other model or negative and its ``d_O``, the
+        acceptance and the rule that set it (``half nearest`` or ``cap``)."""
+        rows = []
+        for name in self._models:
+            a = self._acceptance[name]
+            if a.chiral:
+                mirror = "negative"
+            elif a.mirror_distance <= CHIRAL_FACTOR * a.spread:
+                mirror = "symmetric"
+            else:  # chiral, but another model stands for its mirror image
+                mirror = "a model"
+            nearest = a.nearest or "-"
+            if nearest == f"the mirror image of '{name}'":
+                nearest = "its mirror"
+            elif nearest.startswith("the mirror image of "):
+                nearest = f"mirror of {nearest[len('the mirror image of '):]}"
+            rows.append({
+                "model": name,
+                "spread": a.spread,
+                "mirror_d2": a.mirror_distance,
+                "mirror": mirror,
+                "nearest": nearest,
+                "nearest_d_O": a.nearest_distance,
+                "acceptance": a.threshold,
+                "rule": "cap" if a.rule.startswith("the cap") else "half nearest",
+            })
+        return rows
+
     def save(self, path: str | os.PathLike) -> None:
-        """Save through :func:`kiel_drake.store.save` (kind ``"model_library"``)."""
+        """Save through :func:`kiel_drake.store.save` (kind ``"model_library"``, version 2)."""
         payload = {
+            "n_models": len(self),
             "models": [
                 {
                     "name": m.name,
-                    "polygon": np.asarray(m.polygon, dtype=float),
+                    "polygon": np.asarray(m.polygon, dtype=np.float64),
                     "area": float(m.area),
-                    "centroid": np.asarray(m.centroid, dtype=float),
-                    "boundary": np.asarray(m.boundary, dtype=float),
+                    "centroid": np.asarray(m.centroid, dtype=np.float64),
+                    "boundary": np.asarray(m.boundary, dtype=np.float64),
+                    "spread": float(self._spreads[m.name]),
                 }
                 for m in self
-            ]
+            ],
         }
         store.save(path, LIBRARY_KIND, payload, version=LIBRARY_VERSION)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> ModelLibrary:
-        """Load a library saved by :meth:`save`; raises ``StoreError`` on a bad file."""
-        payload = store.load(path, LIBRARY_KIND, max_version=LIBRARY_VERSION)
-        models = payload.get("models")
-        if not isinstance(models, list):
-            raise store.StoreError(f"{path}: model library without a 'models' list")
+        """Load a library saved by :meth:`save` (version 1 or 2).
+
+        Every field is checked (type, dtype, shape, finite, positive, unique names, the
+        model count); a bad file raises ``StoreError`` naming the file and the field.
+        Version-1 files have no spreads: they are measured on loading.
+        """
+        try:
+            payload = store.load(path, LIBRARY_KIND, max_version=LIBRARY_VERSION)
+        except store.StoreError:
+            raise
+        except (KeyError, TypeError, ValueError) as err:  # a malformed array in the file
+            raise store.StoreError(f"{path}: malformed array ({err})") from None
+        version = _file_version(path)
+        if version < 1:
+            raise store.StoreError(f"{path}: version {version} is not a model library "
+                                   f"version (1 to {LIBRARY_VERSION})")
+        entries = _library_entries(path, payload, version)
         lib = cls()
-        for k, entry in enumerate(models):
-            try:
-                lib.add(
-                    _model(
-                        _check_name(entry["name"]),
-                        np.asarray(entry["polygon"], dtype=float),
-                        float(entry["area"]),
-                        np.asarray(entry["centroid"], dtype=float),
-                        np.asarray(entry["boundary"], dtype=float),
-                    )
-                )
-            except (KeyError, TypeError, ValueError) as err:
-                raise store.StoreError(f"{path}: model {k} is invalid ({err})") from None
+        for entry in entries:
+            lib.add(_model(*entry[:5]), spread=entry[5], warn=False)
         return lib
+
+
+def _nonnegative_or_inf(x: Any, name: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name}: expected a number, got {type(x).__name__}")
+    x = float(x)
+    if np.isnan(x) or x < 0:
+        raise ValueError(f"{name}: expected a number >= 0, got {x}")
+    return x
+
+
+def _file_version(path: str | os.PathLike) -> int:
+    """The version in a knowledge file's header (read after :func:`store.load` accepted it)."""
+    try:
+        version = json.loads(Path(path).read_text(encoding="utf-8")).get("version")
+    except (OSError, ValueError, AttributeError) as err:
+        raise store.StoreError(f"{path}: cannot read ({err})") from None
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise store.StoreError(f"{path}: field 'version': expected an int, got {version!r}")
+    return version
+
+
+def _library_entries(path: Any, payload: Any, version: int) -> list[tuple]:
+    """Validated ``(name, polygon, area, centroid, boundary, spread)`` per model."""
+
+    def bad(field: str, problem: str) -> store.StoreError:
+        return store.StoreError(f"{path}: field '{field}': {problem}")
+
+    if not isinstance(payload, dict):
+        raise bad("payload", f"expected an object, got {type(payload).__name__}")
+    models = payload.get("models")
+    if not isinstance(models, list):
+        raise bad("models", f"expected a list, got {type(models).__name__}")
+    if version >= 2:
+        count = payload.get("n_models")
+        if isinstance(count, bool) or not isinstance(count, int) or count != len(models):
+            raise bad("n_models", f"expected {len(models)} (the number of models), got "
+                                  f"{count!r}")
+    fields = ["name", "polygon", "area", "centroid", "boundary"] + (
+        ["spread"] if version >= 2 else [])
+    out, names = [], set()
+    for k, entry in enumerate(models):
+        where = f"models[{k}]"
+        if not isinstance(entry, dict):
+            raise bad(where, f"expected an object, got {type(entry).__name__}")
+        for f in fields:
+            if f not in entry:
+                raise bad(f"{where}.{f}", "missing")
+        name = entry["name"]
+        if not isinstance(name, str) or not name:
+            raise bad(f"{where}.name", f"expected a non-empty string, got {name!r}")
+        if name in names:
+            raise bad(f"{where}.name", f"model '{name}' appears twice")
+        names.add(name)
+        polygon = _stored_points(entry["polygon"], f"{where}.polygon", bad, minimum=3)
+        boundary = _stored_points(entry["boundary"], f"{where}.boundary", bad, minimum=3)
+        centroid = entry["centroid"]
+        if (not isinstance(centroid, np.ndarray) or centroid.dtype.kind != "f"
+                or centroid.shape != (2,) or not np.isfinite(centroid).all()):
+            raise bad(f"{where}.centroid", "expected 2 finite floats")
+        area = entry["area"]
+        if (isinstance(area, bool) or not isinstance(area, (int, float))
+                or not np.isfinite(area) or area <= 0):
+            raise bad(f"{where}.area", f"expected a finite number > 0, got {area!r}")
+        spread = entry.get("spread") if version >= 2 else None
+        if version >= 2 and (isinstance(spread, bool) or not isinstance(spread, (int, float))
+                             or np.isnan(spread) or spread < 0):
+            raise bad(f"{where}.spread", f"expected a number >= 0, got {spread!r}")
+        try:
+            turning_function(polygon * _FLIP_V)
+        except ValueError as err:
+            raise bad(f"{where}.polygon", str(err).split(": ", 1)[-1]) from None
+        out.append((name, polygon, float(area), centroid.astype(float), boundary,
+                    None if spread is None else float(spread)))
+    return out
+
+
+def _stored_points(value: Any, field: str, bad, minimum: int) -> np.ndarray:
+    if not isinstance(value, np.ndarray):
+        raise bad(field, f"expected an array, got {type(value).__name__}")
+    if value.dtype.kind != "f":
+        raise bad(field, f"expected float numbers, got dtype {value.dtype}")
+    if value.ndim != 2 or value.shape[1] != 2 or value.shape[0] < minimum:
+        raise bad(field, f"expected shape (N, 2) with N >= {minimum}, got {value.shape}")
+    if not np.isfinite(value).all():
+        raise bad(field, "not finite (NaN or infinity)")
+    if float(np.abs(value).max()) > 1e12:
+        raise bad(field, "coordinates too large for an image (above 1e12 px)")
+    return value.astype(float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -398,6 +838,12 @@ class Recognition:
         ``sqrt(F_O / F_O^model)``; 1 if no candidate.
     model_centroid : numpy.ndarray
         ``(2,)`` the candidate model's centroid in its model image (NaN if none).
+    acceptance : float
+        The acceptance ``τ`` of the candidate that was applied (NaN if none).
+    refusal : str or None
+        None when accepted; otherwise why not, in a few words, about :attr:`candidate`:
+        ``"d_O above its acceptance 0.210"``, ``"nearer its mirror image (d_O 0.052)"``,
+        ``"touches the image border"``, ``"no model of similar circularity F_A"``...
     """
 
     object: FlatObject
@@ -411,6 +857,8 @@ class Recognition:
     translation: np.ndarray
     scale: float
     model_centroid: np.ndarray
+    acceptance: float = float("nan")
+    refusal: str | None = None
 
     @property
     def accepted(self) -> bool:
@@ -593,7 +1041,7 @@ def _wrap(phi: float) -> float:
     return w + 2.0 * np.pi if w <= -np.pi else w
 
 
-def _unmatched(obj: FlatObject) -> Recognition:
+def _unmatched(obj: FlatObject, reason: str) -> Recognition:
     return Recognition(
         object=obj,
         model=None,
@@ -606,7 +1054,24 @@ def _unmatched(obj: FlatObject) -> Recognition:
         translation=np.zeros(2),
         scale=1.0,
         model_centroid=np.full(2, np.nan),
+        refusal=reason,
     )
+
+
+def _nearest(tf: TurningFunction, cands: list[tuple[float, int, float]],
+             shapes: Sequence[ObjectModel], limit: float = float("inf")):
+    """Best ``(d_O, match, index)`` of the candidates ``(bound, index, size term)``, sorted
+    by bound; a candidate whose bound exceeds the best so far (or ``limit``) is skipped."""
+    best = None
+    for bound, k, size in cands:
+        cap = limit if best is None else min(limit, best[0])
+        if bound > cap * (1.0 + 1e-9) + 1e-12:
+            break
+        match = turning_distance(shapes[k].turning, tf)
+        d_o = float(np.hypot(match.distance, size))
+        if best is None or d_o < best[0] or (d_o == best[0] and k < best[2]):
+            best = (d_o, match, k)
+    return best
 
 
 def recognise(
@@ -614,7 +1079,7 @@ def recognise(
     library: ModelLibrary | Iterable[ObjectModel],
     *,
     omega: float = DEFAULT_OMEGA,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float | None = None,
     circularity_tolerance: float = DEFAULT_CIRCULARITY_TOLERANCE,
     scale_invariant: bool = False,
     skip_partial: bool = True,
@@ -627,11 +1092,15 @@ def recognise(
     objects : sequence of FlatObject
         Image objects (e.g. from :func:`kiel_drake.vision.contours.extract_objects`).
     library : ModelLibrary or iterable of ObjectModel
-        The models; an empty library leaves every object unmatched.
+        The models; an empty library leaves every object unmatched. A
+        :class:`ModelLibrary` brings its negatives (mirror images) and per-model acceptance;
+        a plain iterable has neither (one threshold, :data:`DEFAULT_THRESHOLD`).
     omega : float
         ``ω`` of eq. 6 (≥ 0).
-    threshold : float
-        Acceptance threshold on ``d_O`` (> 0).
+    threshold : float or None
+        None: each model's own acceptance (:meth:`ModelLibrary.threshold`). A number
+        (> 0): one acceptance threshold on ``d_O`` for every model. Either way an object
+        nearer to a negative than to every model is refused.
     circularity_tolerance : float
         Relative tolerance of the ``F_A`` pre-selection (> 0); ``inf`` disables it.
     scale_invariant : bool
@@ -671,57 +1140,78 @@ def recognise(
             raise TypeError(f"library[{k}]: expected an ObjectModel, got {type(m).__name__}")
         _positive(m.area, f"model '{m.name}' area")
     omega = _nonnegative(omega, "omega")
-    threshold = _positive(threshold, "threshold")
+    if threshold is not None:
+        threshold = _positive(threshold, "threshold")
     if isinstance(circularity_tolerance, (int, float)) and circularity_tolerance == float("inf"):
         tol = float("inf")
     else:
         tol = _positive(circularity_tolerance, "circularity_tolerance")
+    if isinstance(library, ModelLibrary):
+        negatives = library.negatives
+        mirrored = [library.negative_of(n) for n in negatives]
+        acceptance = [library.threshold(m.name) if threshold is None else threshold
+                      for m in models]
+    else:
+        negatives, mirrored = [], []
+        acceptance = [DEFAULT_THRESHOLD if threshold is None else threshold] * len(models)
+
+    def bounds(shapes: Sequence[ObjectModel], obj: FlatObject, tf: TurningFunction):
+        """Circularity pre-selection (§1.4.3), then a lower bound of d_O per shape (the
+        area term and turning_lower_bound), sorted: a shape whose bound exceeds the best
+        d_O found so far cannot be the best, so its exact d2 is not computed (ties: the
+        first in library order wins)."""
+        out = []
+        for k, m in enumerate(shapes):
+            if abs(obj.normalised_area - m.normalised_area) > tol * m.normalised_area:
+                continue
+            size = 0.0 if scale_invariant else _area_term(m.area, obj.area, omega)
+            out.append((float(np.hypot(abs(m.turning.spread - tf.spread), size)), k, size))
+        out.sort()
+        return out
 
     out: list[Recognition] = []
     jobs: list[tuple[int, tuple[np.ndarray, np.ndarray, float, float]]] = []
     for obj in objects:
-        if not models or (skip_partial and not obj.whole) or not 0 < obj.area < np.inf:
-            out.append(_unmatched(obj))
+        if not models:
+            out.append(_unmatched(obj, "the library is empty"))
+            continue
+        if skip_partial and not obj.whole:
+            out.append(_unmatched(obj, "touches the image border"))
+            continue
+        if not 0 < obj.area < np.inf:
+            out.append(_unmatched(obj, "no area"))
             continue
         try:
             tf = obj.turning
         except ValueError:
-            out.append(_unmatched(obj))
+            out.append(_unmatched(obj, "its polygon is not simple"))
             continue
-        # circularity pre-selection (§1.4.3), then the models in the order of a lower bound
-        # of d_O (the area term and turning_lower_bound): a model whose bound exceeds the
-        # best d_O found so far cannot be the best, so its exact d2 is not computed. The
-        # result is the same as comparing with every pre-selected model (ties: the first
-        # model in library order wins).
-        cands = []
-        for k, m in enumerate(models):
-            if abs(obj.normalised_area - m.normalised_area) > tol * m.normalised_area:
-                continue
-            size = 0.0 if scale_invariant else _area_term(m.area, obj.area, omega)
-            cands.append((float(np.hypot(abs(m.turning.spread - tf.spread), size)), k, size))
-        cands.sort()
-        best = None
-        for bound, k, size in cands:
-            if best is not None and bound > best[0] * (1.0 + 1e-9) + 1e-12:
-                break
-            m = models[k]
-            match = turning_distance(m.turning, tf)
-            d_o = float(np.hypot(match.distance, size))
-            if best is None or d_o < best[0] or (d_o == best[0] and k < best[3]):
-                best = (d_o, match, m, k)
+        best = _nearest(tf, bounds(models, obj, tf), models)
         if best is None:
-            out.append(_unmatched(obj))
+            out.append(_unmatched(obj, "no model of similar circularity F_A"))
             continue
-        d_o, match, m, _ = best
+        d_o, match, k = best
+        m = models[k]
+        # a negative can only matter when it is nearer than the best model
+        negative = _nearest(tf, bounds(negatives, obj, tf), negatives, limit=d_o)
+        tau = float(acceptance[k])
+        if negative is not None and negative[0] <= d_o:
+            own = mirrored[negative[2]]
+            whose = "its" if own == m.name else f"'{own}''s"
+            refusal = f"nearer {whose} mirror image (d_O {negative[0]:.3f})"
+        elif d_o > tau:
+            refusal = f"d_O above its acceptance {tau:.3f}"
+        else:
+            refusal = None
         cen = np.asarray(obj.centroid, dtype=float)
         scale = float(np.sqrt(obj.area / m.area))
-        if refine_pose and d_o <= threshold:
+        if refine_pose and refusal is None:
             jobs.append((len(out), (m.boundary - m.centroid, obj.boundary - cen, scale,
                                     float(match.rotation))))
         out.append(
             Recognition(
                 object=obj,
-                model=m.name if d_o <= threshold else None,
+                model=m.name if refusal is None else None,
                 distance=d_o,
                 shape_distance=float(match.distance),
                 candidate=m.name,
@@ -731,6 +1221,8 @@ def recognise(
                 translation=cen - m.centroid,
                 scale=scale,
                 model_centroid=np.asarray(m.centroid, dtype=float),
+                acceptance=tau,
+                refusal=refusal,
             )
         )
     if jobs:  # refine the accepted objects' rotations, all at once (as one by one)

@@ -15,6 +15,7 @@ from kiel_drake.vision.recognition import (
     DEFAULT_THRESHOLD,
     ModelLibrary,
     ObjectModel,
+    ResolutionWarning,
     area_term,
     model_from_object,
     object_distance,
@@ -224,7 +225,7 @@ def test_library_errors(library, tmp_path):
         ModelLibrary.load(other)
     broken = tmp_path / "broken.json"
     save(broken, "model_library", {"models": [{"name": "a"}]})
-    with pytest.raises(StoreError, match="invalid"):
+    with pytest.raises(StoreError, match=r"broken.json: field 'models\[0\].polygon': missing"):
         ModelLibrary.load(broken)
     with pytest.raises(StoreError):
         ModelLibrary.load(tmp_path / "missing.json")
@@ -309,10 +310,19 @@ def test_equal_models_first_in_library_order_wins(library):
     arch = library["arch"]
     twin = dataclasses.replace(arch, name="arch_twin")
     objs = scene([GroundTruth("arch", (256.0, 256.0), 0.4, 1.05)], seed=23)
-    (r,) = recognise(objs, ModelLibrary([arch, twin, library["triangle_block"]]))
+    with pytest.warns(ResolutionWarning, match="'arch_twin' and 'arch' cannot be told apart"):
+        first = ModelLibrary([arch, twin, library["triangle_block"]])
+    (r,) = recognise(objs, first, threshold=DEFAULT_THRESHOLD)
     assert r.model == "arch"
-    (r,) = recognise(objs, ModelLibrary([library["triangle_block"], twin, arch]))
+    with pytest.warns(ResolutionWarning):
+        second = ModelLibrary([library["triangle_block"], twin, arch])
+    (r,) = recognise(objs, second, threshold=DEFAULT_THRESHOLD)
     assert r.model == "arch_twin"
+    # with the per-model acceptance two equal models refuse what they cannot tell apart
+    (r,) = recognise(objs, second)
+    assert r.model is None and r.candidate == "arch_twin"
+    assert second.threshold("arch") == second.threshold("arch_twin") == 0.0
+    assert r.refusal == "d_O above its acceptance 0.000"
 
 
 def test_rotation_refinement_tolerance(library):
