@@ -12,8 +12,18 @@ distractors (one of them the mirror image of a model):
   benchmark data itself (the threshold that maximises its accuracy: an optimistic,
   oracle-tuned baseline); the turning-function recogniser is also reported with its
   threshold tuned the same way;
-* speed: ``turning_distance`` of two 64-vertex polygons (median ms) and extraction plus
-  recognition of one scene of 10 objects against 10 models (median ms).
+* speed: ``turning_distance`` of two 64-vertex polygons (median ms; polygons in, and
+  turning functions in) and extraction plus recognition of one scene of 10 objects
+  against 10 models (median ms; also recognition alone);
+* the acceptance the library derives for each model (half the distance to its nearest
+  other model or mirror image, at most 0.33; :mod:`kiel_drake.vision.recognition`).
+
+Chiral parts (:func:`chiral_rows`, synthetic): a library of 8 models, three of them new
+chiral plates (:data:`CHIRAL_SHAPES`) 0.24, 0.29 and 0.34 (d2 of the exact outlines) from
+their own mirror images, among scenes that hold every model and, as distractors, the
+mirror images of the four chiral models (the triangle's too) and the disc; correct-model
+rate and false accepts with the per-model acceptance and the mirror images as negatives,
+and, for comparison, with one threshold of 0.33 and no negatives.
 
 Image source
 ------------
@@ -38,6 +48,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from kiel_drake.vision.contours import FlatObject, extract_objects
 from kiel_drake.vision.recognition import (
@@ -48,8 +59,14 @@ from kiel_drake.vision.recognition import (
     model_from_object,
     recognise,
 )
-from kiel_drake.vision.shapes import DISTRACTOR_NAMES, MODEL_NAMES, SHAPES, SYMMETRY_ORDER
-from kiel_drake.vision.turning import turning_distance
+from kiel_drake.vision.shapes import (
+    DISTRACTOR_NAMES,
+    MODEL_NAMES,
+    SHAPES,
+    SYMMETRY_ORDER,
+    polygon_centroid,
+)
+from kiel_drake.vision.turning import turning_distance, turning_function
 
 __all__ = [
     "GroundTruth",
@@ -60,6 +77,11 @@ __all__ = [
     "run",
     "print_rows",
     "gap_threshold",
+    "CHIRAL_SHAPES",
+    "CHIRAL_MODELS",
+    "CHIRAL_DISTRACTORS",
+    "chiral_benchmark",
+    "chiral_rows",
 ]
 
 PX_PER_M = 1200.0
@@ -139,13 +161,14 @@ def _background(rng: np.random.Generator, size: int) -> np.ndarray:
 def render_scene(
     placements: Sequence[GroundTruth],
     *,
+    shapes: Mapping[str, np.ndarray] = SHAPES,
     size: int = 512,
     px_per_m: float = PX_PER_M,
     rng: np.random.Generator | None = None,
     noise: float = 3.0,
     shadow: float = 0.35,
 ) -> np.ndarray:
-    """Synthesise a grey image of outlines from :data:`SHAPES` lying on a table.
+    """Synthesise a grey image of outlines (from ``shapes``) lying on a table.
 
     Bright objects (grey 180–225) on a mid-grey, unevenly lit, textured table, each with a
     soft shadow offset down-right, anti-aliased edges (8× supersampling of ``cv2.fillPoly``
@@ -155,6 +178,9 @@ def render_scene(
     ----------
     placements : sequence of GroundTruth
         Outline names and poses (centroid px, rotation rad, scale).
+    shapes : mapping name → outline
+        Outlines in metres, y up, centred on their centre of area (default
+        :data:`~kiel_drake.vision.shapes.SHAPES`).
     size : int
         Image side in px.
     px_per_m : float
@@ -172,7 +198,7 @@ def render_scene(
     shade = np.zeros((size, size), np.float32)
     polys = []
     for p in placements:
-        poly = place_outline(SHAPES[p.name], p.centroid, p.rotation, p.scale, px_per_m)
+        poly = place_outline(shapes[p.name], p.centroid, p.rotation, p.scale, px_per_m)
         polys.append(poly)
         cov = _coverage(poly + [5.0, 7.0], (size, size), ss=2)
         if cov is not None:
@@ -195,6 +221,7 @@ def random_scene(
     rng: np.random.Generator,
     names: Sequence[str],
     *,
+    shapes: Mapping[str, np.ndarray] = SHAPES,
     size: int = 512,
     px_per_m: float = PX_PER_M,
     scale_range: tuple[float, float] = (0.85, 1.15),
@@ -214,7 +241,7 @@ def random_scene(
             rot = float(rng.uniform(-np.pi, np.pi))
             sc = float(rng.uniform(*scale_range))
             c = rng.uniform(0, size, 2)
-            poly = place_outline(SHAPES[name], c, rot, sc, px_per_m)
+            poly = place_outline(shapes[name], c, rot, sc, px_per_m)
             if poly.min() < margin or poly.max() > size - 1 - margin:
                 continue
             m = np.zeros_like(occupied)
@@ -234,8 +261,18 @@ def synthetic_benchmark(
     *,
     size: int = 512,
     px_per_m: float = PX_PER_M,
+    models: Sequence[str] = MODEL_NAMES,
+    distractors: Sequence[str] = DISTRACTOR_NAMES,
+    shapes: Mapping[str, np.ndarray] = SHAPES,
+    model_size: int | None = None,
+    progress: bool = False,
 ) -> tuple[list[tuple[np.ndarray, list[GroundTruth]]], dict[str, np.ndarray]]:
     """Scenes with all models and all distractors at random poses, and one model image each.
+
+    ``models`` and ``distractors`` name outlines of ``shapes`` (default: the report's
+    models and distractors of :mod:`kiel_drake.vision.shapes`). The model images are
+    ``model_size`` px square (default ``size``), at the same scale. ``progress`` shows a
+    progress bar (tqdm, on stderr).
 
     Returns
     -------
@@ -243,20 +280,69 @@ def synthetic_benchmark(
     model_images : dict name → image of the model alone at rotation 0, scale 1, centred
     """
     rng = np.random.default_rng(seed)
+    side = size if model_size is None else int(model_size)
     model_images = {
         name: render_scene(
-            [GroundTruth(name, (size / 2, size / 2), 0.0, 1.0)], size=size, px_per_m=px_per_m,
-            rng=rng,
+            [GroundTruth(name, (side / 2, side / 2), 0.0, 1.0)], shapes=shapes, size=side,
+            px_per_m=px_per_m, rng=rng,
         )
-        for name in MODEL_NAMES
+        for name in models
     }
     images = []
-    for _ in range(n_scenes):
-        names = list(MODEL_NAMES) + list(DISTRACTOR_NAMES)
+    for _ in tqdm(range(n_scenes), desc="synthetic scenes", leave=False, disable=not progress):
+        names = list(models) + list(distractors)
         rng.shuffle(names)
-        truths = random_scene(rng, names, size=size, px_per_m=px_per_m)
-        images.append((render_scene(truths, size=size, px_per_m=px_per_m, rng=rng), truths))
+        truths = random_scene(rng, names, shapes=shapes, size=size, px_per_m=px_per_m)
+        images.append((render_scene(truths, shapes=shapes, size=size, px_per_m=px_per_m,
+                                    rng=rng), truths))
     return images, model_images
+
+
+def _plate(vertices_mm: Sequence[Sequence[float]]) -> np.ndarray:
+    """An outline in metres from vertices in mm, centred on its centre of area."""
+    p = np.asarray(vertices_mm, dtype=float) * 1e-3
+    p = p - polygon_centroid(p)
+    p.setflags(write=False)
+    return p
+
+
+def _mirrored(outline: np.ndarray) -> np.ndarray:
+    p = np.ascontiguousarray((outline * [-1.0, 1.0])[::-1])
+    p.setflags(write=False)
+    return p
+
+
+_PLATES = {
+    # chosen (by a search over integer-mm vertices) for their distance to their own mirror
+    # image, d2 of the exact outlines: 0.237, 0.293, 0.339; each at least 0.1 farther
+    # from every report model than from its mirror image
+    "chiral_quad": _plate([[-43, -29], [47, -29], [26, 29], [-34, 28]]),
+    "chiral_pentagon": _plate([[4, 30], [-36, 1], [-17, -45], [12, -21], [41, 8]]),
+    "chiral_hexagon": _plate([[-53, -20], [48, -21], [45, 7], [15, 16], [0, 34], [-47, 35]]),
+}
+CHIRAL_SHAPES: dict[str, np.ndarray] = {
+    **SHAPES, **_PLATES, **{f"mirrored_{k[len('chiral_'):]}": _mirrored(v)
+                            for k, v in _PLATES.items()}}
+"""The report's outlines, three chiral plates and their mirror images (metres, y up)."""
+CHIRAL_MODELS = ("triangle_block", "half_circle_block", "arch", "screw_nut",
+                 "rectangle_distractor", "chiral_quad", "chiral_pentagon", "chiral_hexagon")
+"""The 8 models of the chiral set (the rectangle is a model here)."""
+CHIRAL_DISTRACTORS = ("mirrored_triangle", "mirrored_quad", "mirrored_pentagon",
+                      "mirrored_hexagon", "disc_distractor")
+"""The mirror images of the four chiral models, and the disc."""
+
+
+def chiral_benchmark(n_scenes: int = 40, seed: int = 0):
+    """Scenes of :data:`CHIRAL_MODELS` and :data:`CHIRAL_DISTRACTORS` (as
+    :func:`synthetic_benchmark`: same image scale, noise, lighting and scales).
+
+    The model images are 256 px square (at the same scale): in a 512 px image the 36 px
+    nut alone can be missed by the extractor (Otsu's threshold then splits the table's
+    noise, and the contrast test takes that for an empty table; seen with seed 0).
+    """
+    return synthetic_benchmark(n_scenes, seed, models=CHIRAL_MODELS,
+                               distractors=CHIRAL_DISTRACTORS, shapes=CHIRAL_SHAPES,
+                               model_size=256, progress=True)
 
 
 def _truth(t: Any) -> GroundTruth:
@@ -377,10 +463,11 @@ def run(
     seed: int = 0,
     *,
     omega: float = DEFAULT_OMEGA,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float | None = None,
     circularity_tolerance: float = DEFAULT_CIRCULARITY_TOLERANCE,
     extract_kwargs: Mapping[str, Any] | None = None,
     speed: bool = True,
+    chiral: bool | None = None,
 ) -> list[dict]:
     """Run the recognition benchmark and return rows of measured figures.
 
@@ -392,12 +479,16 @@ def run(
         One image per model lying alone; required with ``images``.
     n_scenes, seed : int
         Size and seed of the synthetic benchmark (used when ``images`` is None).
-    omega, threshold, circularity_tolerance : float
-        Recogniser parameters (defaults of :func:`kiel_drake.vision.recognition.recognise`).
+    omega, threshold, circularity_tolerance
+        Recogniser parameters (defaults of :func:`kiel_drake.vision.recognition.recognise`;
+        ``threshold`` None is each model's acceptance from the library).
     extract_kwargs : mapping, optional
         Extra keyword arguments for :func:`extract_objects`.
     speed : bool
         Also measure the speed figures.
+    chiral : bool, optional
+        Also the chiral set (:func:`chiral_rows`, synthetic); default: when the scenes are
+        synthesised here.
 
     Returns
     -------
@@ -408,6 +499,7 @@ def run(
         if model_images is not None:
             raise ValueError("model_images given without images")
         images, model_images = synthetic_benchmark(n_scenes, seed)
+        chiral = True if chiral is None else chiral
     elif model_images is None:
         raise ValueError("images given without model_images: the library is built from "
                          "one image of each model lying alone")
@@ -419,7 +511,7 @@ def run(
         objs = [o for o in extract_objects(img, **kw) if o.whole]
         if not objs:
             raise ValueError(f"model image '{name}': no whole object found")
-        library.add(model_from_object(name, objs[0]))
+        library.add(model_from_object(name, objs[0]), warn=False)  # warnings: see the rows
         model_contours[name] = objs[0].boundary.astype(np.float32).reshape(-1, 1, 2)
 
     n_models = n_distr = 0
@@ -471,8 +563,9 @@ def run(
     row("model instances", "-", n_models, "count", f"{len(images)} scenes")
     row("distractor instances", "-", n_distr, "count", "incl. mirrored_triangle")
     row("not extracted", "-", missed, "count", "no contour within 12 px of the truth")
+    rule = ("per-model acceptance" if threshold is None else f"threshold={threshold}")
     row("correct model", "turning d_O (defaults)", 100.0 * correct / max(1, n_models), "%",
-        f"omega={omega}, threshold={threshold}")
+        f"omega={omega}, {rule}")
     row("false accepts", "turning d_O (defaults)", false_acc, "count",
         f"of {n_distr} distractors")
     row("rotation error mean", "turning d_O (defaults)",
@@ -504,27 +597,49 @@ def run(
     mirror_d = [s[0] for s in turning_scores if s[2] == "mirrored_triangle"]
     if mirror_d:
         row("mirror distractor d_O (min)", "turning d_O", float(np.min(mirror_d)), "-",
-            f"threshold {threshold}")
+            "to the triangle" + ("" if "triangle_block" not in library else
+                                 f"; its acceptance {library.threshold('triangle_block'):.3f}"))
+    _acceptance_rows(library, row)
     if speed:
         rng = np.random.default_rng(seed)
         a, b = _random_polygon(rng, 64), _random_polygon(rng, 64)
         turning_distance(a, b)
         row("turning_distance 64×64 vertices", "turning", _median_ms(
             lambda: turning_distance(a, b), 200), "ms", "median of 200, polygons in")
+        ta, tb = turning_function(a), turning_function(b)
+        row("turning_distance 64×64 vertices", "turning", _median_ms(
+            lambda: turning_distance(ta, tb), 200), "ms",
+            "median of 200, turning functions in")
         row("scene: extraction + recognition", "turning",
             1e3 * float(np.median(t_scene)), "ms",
             f"median over the {len(t_scene)} scenes, {len(library)} models")
-        ms, n_obj, n_lib = _ten_by_ten(seed)
+        ms, ms_rec, n_obj, n_lib = _ten_by_ten(seed)
         row("scene of 10 objects vs 10 models", "turning", ms, "ms",
             f"median of 5; {n_obj} objects, {n_lib} models; extraction + recognition")
+        row("scene of 10 objects vs 10 models", "turning", ms_rec, "ms",
+            "median of 20; recognition alone (objects extracted once)")
+    if chiral:
+        rows += chiral_rows(seed=seed)
     return rows
 
 
-def _ten_by_ten(seed: int) -> tuple[float, int, int]:
+def _acceptance_rows(library: ModelLibrary, row) -> None:
+    """One row per model: the acceptance the library derives (and its figures)."""
+    for a in (library.acceptance(n) for n in library.names):
+        nearest = (a.nearest or "-").replace("the mirror image of ", "mirror of ")
+        row(f"acceptance {a.model}", "per-model", a.threshold, "-",
+            f"spread {a.spread:.3f}; nearest {nearest} {a.nearest_distance:.3f}"
+            + ("; mirror is a negative" if a.chiral else ""))
+    for message in library.confusions():
+        row("resolution warning", "per-model", "-", "-", message)
+
+
+def _ten_by_ten(seed: int) -> tuple[float, float, int, int]:
     """Extraction + recognition of a 10-object scene against a 10-model library.
 
     The library holds the five report models and five distractor-derived models (so that
-    every object has to be compared with ten models). Returns (median ms, objects, models).
+    every object has to be compared with ten models). Returns (median ms of extraction and
+    recognition, median ms of recognition alone, objects, models).
     """
     rng = np.random.default_rng(seed + 1)
     names = list(SHAPES) + ["screw_nut"]  # 10 objects
@@ -533,25 +648,89 @@ def _ten_by_ten(seed: int) -> tuple[float, int, int]:
     objs = [o for o in extract_objects(img) if o.whole]
     lib = ModelLibrary()
     for k, o in enumerate(objs[:10]):
-        lib.add(model_from_object(f"model_{k}", o))
+        lib.add(model_from_object(f"model_{k}", o), warn=False)
     k = len(lib)
     while len(lib) < 10:  # top up with rescaled copies if fewer objects were placed
-        lib.add(model_from_object(f"model_{k}", objs[k % len(objs)]))
+        lib.add(model_from_object(f"model_{k}", objs[k % len(objs)]), warn=False)
         k += 1
 
     def once():
         recognise(extract_objects(img), lib)
 
-    return _median_ms(once, 5), len(objs), len(lib)
+    extracted = extract_objects(img)
+    recognise(extracted, lib)  # the turning functions of the objects, computed once
+
+    return (_median_ms(once, 5), _median_ms(lambda: recognise(extracted, lib), 20), len(objs),
+            len(lib))
+
+
+def chiral_rows(n_scenes: int = 40, seed: int = 0) -> list[dict]:
+    """The chiral set (module docstring): rows as :func:`run` returns them."""
+    images, model_images = chiral_benchmark(n_scenes, seed)
+    library = ModelLibrary()
+    for name, img in model_images.items():
+        objs = [o for o in extract_objects(img) if o.whole]
+        if not objs:  # pragma: no cover - the synthetic model images always show the part
+            raise ValueError(f"model image '{name}': no whole object found")
+        library.add(model_from_object(name, objs[0]), warn=False)
+    counts = {"models": 0, "distractors": 0, "mirrors": 0, "missed": 0}
+    tallies = {key: {"correct": 0, "false": 0, "mirror_accepted": 0}
+               for key in ("per-model", "one threshold")}
+    worst = []
+    for img, truths in images:
+        objs = extract_objects(img)
+        per_model = recognise(objs, library)
+        single = recognise(objs, list(library), threshold=DEFAULT_THRESHOLD)  # no negatives
+        for t, k in zip(truths, _associate(objs, truths, radius=12.0), strict=True):
+            is_model = t.name in library
+            counts["models" if is_model else "distractors"] += 1
+            counts["mirrors"] += t.name.startswith("mirrored_")
+            if k < 0:
+                counts["missed"] += 1
+                continue
+            for key, recs in (("per-model", per_model), ("one threshold", single)):
+                r = recs[k]
+                if is_model:
+                    tallies[key]["correct"] += r.model == t.name
+                    if key == "per-model" and r.model != t.name:
+                        worst.append(f"{t.name}: {r.refusal or r.model}")
+                elif r.model is not None:
+                    tallies[key]["false"] += 1
+                    tallies[key]["mirror_accepted"] += t.name.startswith("mirrored_")
+    rows: list[dict] = []
+
+    def row(metric, method, value, unit, note=""):
+        rows.append({"metric": f"chiral set: {metric}", "method": method, "value": value,
+                     "unit": unit, "note": note})
+
+    row("model instances", "-", counts["models"], "count",
+        f"{len(images)} synthetic scenes, 8 models (3 chiral plates)")
+    row("distractor instances", "-", counts["distractors"], "count",
+        f"{counts['mirrors']} of them mirror images of chiral models")
+    row("not extracted", "-", counts["missed"], "count", "no contour within 12 px")
+    for key, label in (("per-model", "per-model + negatives"),
+                       ("one threshold", f"one threshold {DEFAULT_THRESHOLD}")):
+        row("correct model", label, 100.0 * tallies[key]["correct"] / max(1, counts["models"]),
+            "%", "target >= 99 %" if key == "per-model" else "no negatives")
+        row("false accepts", label, tallies[key]["false"], "count",
+            f"of {counts['distractors']}; {tallies[key]['mirror_accepted']} mirror images"
+            + ("; target 0" if key == "per-model" else ""))
+    if worst:
+        row("missed instances", "per-model + negatives", len(worst), "count",
+            "; ".join(sorted(set(worst))[:3]))
+    _acceptance_rows(library, row)
+    return rows
 
 
 def print_rows(rows: Sequence[Mapping[str, Any]]) -> None:
     """Print benchmark rows as an aligned table."""
-    print(f"{'metric':36s} {'method':28s} {'value':>10s} {'unit':6s} note")
+    wm = max([36] + [len(str(r["metric"])) for r in rows])
+    wt = max([28] + [len(str(r["method"])) for r in rows])
+    print(f"{'metric':{wm}s} {'method':{wt}s} {'value':>10s} {'unit':6s} note")
     for r in rows:
         v = r["value"]
         vs = f"{v:10.3f}" if isinstance(v, float) else f"{v!s:>10s}"
-        print(f"{r['metric']:36s} {r['method']:28s} {vs} {r['unit']:6s} {r['note']}")
+        print(f"{r['metric']:{wm}s} {r['method']:{wt}s} {vs} {r['unit']:6s} {r['note']}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -4,7 +4,8 @@ Scenes of the report's objects (triangle block, half-circle block, arch, screw s
 screw nut) and four distractors (mirrored triangle, L bracket, disc, rectangle) at random
 positions, rotations and scales (±15 %) are built as station scenarios and rendered by the
 512×512 chapter-1 camera (VTK); the model library comes from one rendered image of each model
-lying alone. The measurement itself is :func:`kiel_drake.benchmarks.recognition.run`.
+lying alone. The measurement itself is :func:`kiel_drake.benchmarks.recognition.run`;
+the synthetic chiral set (:func:`kiel_drake.benchmarks.recognition.chiral_rows`) follows.
 
 Ground truth (for measuring only) is the projection of each object's top-face centre of area
 through the scenario's camera (:func:`kiel_drake.robot.station.project_to_overhead_image`).
@@ -15,6 +16,7 @@ table.
 from __future__ import annotations
 
 import numpy as np
+from tqdm import tqdm
 
 from kiel_drake.benchmarks import recognition as core
 from kiel_drake.benchmarks.recognition import GroundTruth
@@ -47,7 +49,7 @@ def render_benchmark(n_scenes: int = 40, seed: int = 0):
         model_images[name] = image
     rng = np.random.default_rng(seed)
     scenes = []
-    for k in range(n_scenes):
+    for k in tqdm(range(n_scenes), desc="rendering scenes (Drake)", leave=False):
         placed: list[tuple[str, tuple[float, float, float], float]] = []
         for name in MODELS + DISTRACTORS:
             radius = float(np.linalg.norm(SHAPES[name], axis=1).max())
@@ -74,12 +76,16 @@ def render_benchmark(n_scenes: int = 40, seed: int = 0):
     return scenes, model_images
 
 
-def run(seed: int = 0, n_scenes: int = 40) -> list[dict]:
-    """Render the scenes and measure (rows as :func:`core.run` returns them)."""
+def run(seed: int = 0, n_scenes: int = 40, chiral: bool = True) -> list[dict]:
+    """Render the scenes and measure (rows as :func:`core.run` returns them), then, with
+    ``chiral``, the synthetic chiral set (:func:`core.chiral_rows`, no Drake)."""
     scenes, model_images = render_benchmark(n_scenes, seed)
-    rows = core.run(images=scenes, model_images=model_images)
-    return [{**r, "note": f"{r['note']} (Drake-rendered)" if r.get("note") else
+    rows = core.run(images=scenes, model_images=model_images, chiral=False)
+    rows = [{**r, "note": f"{r['note']} (Drake-rendered)" if r.get("note") else
              "Drake-rendered"} for r in rows]
+    if chiral:
+        rows += [{**r, "note": f"{r['note']} (synthetic)"} for r in core.chiral_rows(seed=seed)]
+    return rows
 
 
 def print_rows(rows: list[dict]) -> None:

@@ -14,7 +14,9 @@ and R = (φ, z, v):
 Restoring a relation inverts these: from the target's pose and size in a new scene the place
 pose of the grasped object follows. Matching candidate pairs against the stored triples uses
 d_R = max(d_O(O_g, O_g^r), d_O(O_t, O_t^r)) (eq. 8), minimised over the stored triples
-(eq. 9), and a threshold. Hand-written: the report's own definitions.
+(eq. 9), and a threshold: one number, or the recogniser's acceptance of each model (the
+pair matches when both objects would be recognised as the triple's models). Hand-written:
+the report's own definitions.
 """
 
 from __future__ import annotations
@@ -143,16 +145,33 @@ def match_pairs(
     n_objects: int,
     relations: RelationSet,
     distance_to_model: Callable[[int, str], float],
-    threshold: float,
+    threshold: float | Callable[[str], float],
 ) -> list[PairMatch]:
-    """All candidate pairs (i, j) with d_R below ``threshold``, best (smallest d_R) first.
+    """All candidate pairs (i, j) whose objects match a stored triple, best (smallest d_R)
+    first.
 
     ``distance_to_model(i, name)`` is d_O between scene object i and the model ``name``
     (eq. 6). d_R of a pair and a triple is the larger of the two object distances (eq. 8);
-    each pair keeps its nearest triple (eq. 9), the most recently learned one when several
-    triples of the same models are equally near. Ties between pairs are broken
-    deterministically by (d_R, grasped index, target index).
+    each pair keeps its nearest matching triple (eq. 9), the most recently learned one when
+    several triples of the same models are equally near. A triple matches when
+
+    - ``threshold`` is a number: d_R < threshold;
+    - ``threshold`` is a function of a model name (the recogniser's per-model acceptance,
+      :meth:`kiel_drake.vision.recognition.ModelLibrary.threshold`): each object's d_O is
+      at most its model's acceptance, the rule by which the recogniser accepts it.
+
+    Ties between pairs are broken deterministically by (d_R, grasped index, target index).
     """
+    if callable(threshold):
+        accept = threshold
+
+        def matches_triple(dg: float, dt: float, relation: Relation) -> bool:
+            return dg <= accept(relation.grasped) and dt <= accept(relation.target)
+    else:
+        limit = float(threshold)
+
+        def matches_triple(dg: float, dt: float, relation: Relation) -> bool:
+            return max(dg, dt) < limit
     matches = []
     for i in range(n_objects):
         for j in range(n_objects):
@@ -160,11 +179,14 @@ def match_pairs(
                 continue
             best = None
             for relation in relations.relations:
-                d = max(distance_to_model(i, relation.grasped),
-                        distance_to_model(j, relation.target))
+                dg = distance_to_model(i, relation.grasped)
+                dt = distance_to_model(j, relation.target)
+                if not matches_triple(dg, dt, relation):
+                    continue
+                d = max(dg, dt)
                 if best is None or d <= best.distance:  # ties: the latest learned triple
                     best = PairMatch(i, j, relation, float(d))
-            if best is not None and best.distance < threshold:
+            if best is not None:
                 matches.append(best)
     matches.sort(key=lambda m: (round(m.distance, 9), m.grasped_index, m.target_index))
     return matches

@@ -33,7 +33,6 @@ from kiel_drake.robot.motion import MotionPlan, plan_pick_and_place
 from kiel_drake.vision.grasped import GripperHull, grasped_object_index, gripper_hull
 from kiel_drake.vision.plane import PlaneCalibration, rigid_transform_2d
 from kiel_drake.vision.recognition import (
-    DEFAULT_THRESHOLD,
     ModelLibrary,
     Recognition,
     object_distance,
@@ -184,16 +183,19 @@ class RelationPlanner(LeafSystem):
         recognitions ─→│ RelationPlanner │──→ arrangement
                        └─────────────────┘
 
-    Candidate pairs of accepted objects are matched against the stored triples with
-    d_R (eq. 8–9) below ``threshold`` — by default the recogniser's acceptance threshold on
-    d_O (chosen from data, :data:`~kiel_drake.vision.recognition.DEFAULT_THRESHOLD`): since
-    d_R is the larger of the two d_O, a pair matches when both its objects would be
-    recognised as the triple's models. The best pair wins (ties: lower grasped index, then
-    lower target index — deterministic, and stated in the message).
+    Candidate pairs of accepted objects are matched against the stored triples (eq. 8–9):
+    by default a pair matches when each object's d_O to the triple's model is within that
+    model's acceptance in the library — the per-model threshold by which the recogniser
+    accepts it (:meth:`~kiel_drake.vision.recognition.ModelLibrary.threshold`: half the
+    distance to the nearest other model or mirror image, at most 0.33) — so a pair
+    matches when both its objects would be recognised as the triple's models. A number
+    ``threshold`` instead requires d_R below it. The best (smallest d_R) pair wins (ties:
+    lower grasped index, then lower target index — deterministic, and stated in the
+    message).
     """
 
     def __init__(self, library: ModelLibrary, relations: RelationSet,
-                 calibration: PlaneCalibration, *, threshold: float = DEFAULT_THRESHOLD,
+                 calibration: PlaneCalibration, *, threshold: float | None = None,
                  omega: float = 0.1, max_grasp_width: float = 0.07):
         super().__init__()
         self._library, self._relations, self._calibration = library, relations, calibration
@@ -216,7 +218,11 @@ class RelationPlanner(LeafSystem):
             return object_distance(recognitions[usable[k]].object, self._library[name],
                                    self._omega)
 
-        matches = match_pairs(len(usable), self._relations, distance, self._threshold)
+        def acceptance(name: str) -> float:
+            return self._library.threshold(name) if name in self._library else -1.0
+
+        limit = acceptance if self._threshold is None else self._threshold
+        matches = match_pairs(len(usable), self._relations, distance, limit)
         if not matches:
             return Arrangement(False, "no known relation in view", recognitions=recognitions,
                                poses=poses)

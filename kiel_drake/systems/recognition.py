@@ -19,7 +19,6 @@ from kiel_drake.vision.contours import check_grey_image, extract_objects
 from kiel_drake.vision.recognition import (
     DEFAULT_CIRCULARITY_TOLERANCE,
     DEFAULT_OMEGA,
-    DEFAULT_THRESHOLD,
     ModelLibrary,
     ObjectModel,
     recognise,
@@ -73,15 +72,20 @@ class Recogniser(LeafSystem):
 
     ``objects`` (abstract): ``list[FlatObject]`` (from :class:`ObjectExtractor`).
     ``recognitions`` (abstract): ``list[Recognition]``, one per object in the same order:
-    accepted model name or None, distance ``d_O``, rotation relative to the model (rad,
-    counter-clockwise on screen) and centre of area.
+    accepted model name or None (and why not), distance ``d_O``, rotation relative to the
+    model (rad, counter-clockwise on screen) and centre of area.
+
+    Each model is accepted by its own threshold, derived from the library (the distances
+    to the other models and to the mirror images kept as negatives; see
+    :mod:`kiel_drake.vision.recognition`), unless ``threshold`` sets one for all.
 
     Parameters
     ----------
     library : ModelLibrary or iterable of ObjectModel
-        The models (fixed at construction).
+        The models (fixed at construction; an iterable is made a ModelLibrary).
     omega, threshold, circularity_tolerance, scale_invariant, skip_partial, refine_pose
-        As :func:`kiel_drake.vision.recognition.recognise`.
+        As :func:`kiel_drake.vision.recognition.recognise` (``threshold`` None: per
+        model).
     """
 
     def __init__(
@@ -89,7 +93,7 @@ class Recogniser(LeafSystem):
         library: ModelLibrary | Iterable[ObjectModel],
         *,
         omega: float = DEFAULT_OMEGA,
-        threshold: float = DEFAULT_THRESHOLD,
+        threshold: float | None = None,
         circularity_tolerance: float = DEFAULT_CIRCULARITY_TOLERANCE,
         scale_invariant: bool = False,
         skip_partial: bool = True,

@@ -57,12 +57,9 @@ model's acceptance from the distances that matter:
 
 * **Spread** ``ν_m`` of a model: how far images of the part itself scatter from its model
   at the model image's resolution. It is measured, not assumed (:func:`model_spread`): the
-  model's polygon is drawn again, anti-aliased, at 8 rotations and sub-pixel offsets, with
-  a little blur and noise, extracted as every image is, and ``ν_m`` is the largest
-  ``d_O`` of these views to the model. (On the synthetic benchmark it comes within
-  0.05 of the largest ``d_O`` of 40 instances of each report model, those at scales
-  0.85–1.15: 0.055 / 0.083 for the triangle, 0.09 / 0.13 for the half circle, 0.13 / 0.08
-  for the arch, 0.19 / 0.20 for the spanner, 0.09 / 0.09 for the nut.)
+  model's own sub-pixel boundary is drawn again, anti-aliased, at 16 rotations and
+  sub-pixel offsets, with noise, extracted as every image is, and ``ν_m`` is the second
+  largest ``d_O`` of these views to the model.
 * **Mirror image**: the model reflected (:func:`mirror_model`). When it lies farther than
   ``1.5 ν_m`` from the model (``d2``; mirror images have the same size) the part is
   *chiral* and its mirror image goes into the library as a **negative**: a model that is
@@ -152,7 +149,7 @@ LIBRARY_KIND = "model_library"
 LIBRARY_VERSION = 2  # 2: with each model's spread; version-1 files (without) still load
 CHIRAL_FACTOR = 1.5
 """A mirror image farther than this many spreads from its model makes the model chiral."""
-SPREAD_VIEWS = 8
+SPREAD_VIEWS = 16
 """Views drawn by :func:`model_spread`."""
 _FLIP_V = np.array([1.0, -1.0])
 # defaults of refine_rotation, also used by recognise
@@ -373,7 +370,7 @@ def mirror_model(model: ObjectModel, name: str | None = None) -> ObjectModel:
 def _draw_outline(outline: np.ndarray, rotation: float, offset: np.ndarray,
                   rng: np.random.Generator) -> np.ndarray:
     """Grey image of an outline (relative to its centre) rotated on screen, anti-aliased by
-    4× supersampling, lightly blurred and noisy: a bright part on a dark table."""
+    4× supersampling, with noise: a bright part on a dark table."""
     c, s = np.cos(rotation), np.sin(rotation)
     pts = outline @ np.array([[c, s], [-s, c]]).T
     size = int(np.ceil(3.0 * float(np.abs(pts).max()))) + 17  # the part covers < 35 %
@@ -384,7 +381,7 @@ def _draw_outline(outline: np.ndarray, rotation: float, offset: np.ndarray,
     fixed = np.round(((pts + 0.5) * ss - 0.5) * (1 << shift)).astype(np.int32)
     cv2.fillPoly(fine, [fixed], 255, cv2.LINE_8, shift)
     cover = cv2.resize(fine, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32)
-    image = cv2.GaussianBlur(60.0 + cover * (130.0 / 255.0), (0, 0), 0.7)
+    image = 60.0 + cover * (130.0 / 255.0)
     image += rng.normal(0.0, 2.0, image.shape).astype(np.float32)
     return np.clip(np.round(image), 0, 255).astype(np.uint8)
 
@@ -392,11 +389,12 @@ def _draw_outline(outline: np.ndarray, rotation: float, offset: np.ndarray,
 def model_spread(model: ObjectModel, views: int = SPREAD_VIEWS, seed: int = 0) -> float:
     """How far images of a part scatter from its model at the model image's resolution.
 
-    The model's polygon is drawn again (anti-aliased, blur 0.7 px, noise 2 grey levels,
-    contrast 130, the part covering at most a third of the image's side) at ``views``
-    rotations ``0.37 + 2πk/views`` with random sub-pixel offsets, each image goes through
-    :func:`~kiel_drake.vision.contours.extract_objects`, and the largest ``d_O`` (eq. 6) of
-    a view to the model is returned. Not in the report (see the module docstring).
+    The model's sub-pixel boundary is drawn again (anti-aliased, no further blur, noise 2
+    grey levels, contrast 130, the part covering at most a third of the image's side) at
+    ``views`` rotations ``0.37 + 2πk/views`` with random sub-pixel offsets, each image goes
+    through :func:`~kiel_drake.vision.contours.extract_objects`, and the second largest
+    ``d_O`` (eq. 6) of a view to the model is returned (one view whose polygon missed a
+    corner does not decide it). Not in the report (see the module docstring).
 
     Parameters
     ----------
@@ -410,14 +408,15 @@ def model_spread(model: ObjectModel, views: int = SPREAD_VIEWS, seed: int = 0) -
     -------
     float
         ``ν_m ≥ 0``; ``inf`` when no view could be extracted (a part too small to see).
+        About 5 ms a view.
     """
     if not isinstance(model, ObjectModel):
         raise TypeError(f"model: expected an ObjectModel, got {type(model).__name__}")
     if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or views < 1:
         raise ValueError(f"views: expected an int >= 1, got {views!r}")
     rng = np.random.default_rng(seed)
-    outline = np.asarray(model.polygon, dtype=float) - model.centroid
-    worst = -1.0
+    outline = np.asarray(model.boundary, dtype=float) - model.centroid
+    seen = []
     for k in range(int(views)):
         image = _draw_outline(outline, 0.37 + 2.0 * np.pi * k / views, rng.uniform(0, 1, 2),
                               rng)
@@ -429,9 +428,11 @@ def model_spread(model: ObjectModel, views: int = SPREAD_VIEWS, seed: int = 0) -
             d2 = turning_distance(model.turning, found[0].turning).distance
         except ValueError:  # a view whose polygon is not simple: not a measurement
             continue
-        worst = max(worst, float(np.hypot(d2, _area_term(model.area, found[0].area,
-                                                          DEFAULT_OMEGA))))
-    return worst if worst >= 0.0 else float("inf")
+        seen.append(float(np.hypot(d2, _area_term(model.area, found[0].area, DEFAULT_OMEGA))))
+    if not seen:
+        return float("inf")
+    seen.sort()
+    return seen[-2] if len(seen) > 1 else seen[-1]
 
 
 @dataclass(frozen=True)
