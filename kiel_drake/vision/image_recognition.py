@@ -9,24 +9,35 @@ Segmentation (by a global grey level, as the report's images are separated from 
 1. The image becomes an 8-bit grey image (:func:`as_grey`: RGB(A) weighted as
    ``cv2.COLOR_RGB2GRAY``, alpha composited over white, 16-bit and [0, 1] float images
    scaled).
-2. The grey level T that separates parts from background is Otsu's threshold of the
-   lightly blurred image (``cv2.threshold`` with ``THRESH_OTSU``), or the level given. With
+2. The grey level T that separates parts from background is the level given, or Otsu's
+   threshold (``cv2.threshold`` with ``THRESH_OTSU``) of the lightly blurred image once
+   its lighting is flattened: a quadratic surface in (u, v), fitted by least squares to
+   the background class (three rounds, starting from all pixels), is subtracted. With
    Otsu, a difference of less than ``min_contrast`` grey levels between the two classes
    means there is no object.
 3. Polarity: given, or (``"auto"``) the background is the class that holds most of the
    pixels along the image's border (a part lying alone does not fill the border).
-4. The image is clipped to ``[T − 16, T + 16]`` and stretched: everything darker (for dark
-   parts) than ``T − 16`` is part, everything brighter than ``T + 16`` is background,
-   whatever the lighting, while the edges, which cross T, keep their grey-level profile.
-   :func:`~kiel_drake.vision.contours.extract_objects` then does the rest, as for the
-   camera's images: the mask, the sub-pixel boundary (at the level half way between the
-   plateaus: T), the polygon. The clipped image is padded with background so that the
-   background is the majority even when a part fills most of the view (the extractor
-   takes the median grey level for the background).
+4. With Otsu's threshold, the flattened image goes to
+   :func:`~kiel_drake.vision.contours.extract_objects`, which does the rest as for the
+   camera's images: the mask, the sub-pixel boundary (where the grey level is half way
+   between the part's and the background's, locally), the polygon. With a given
+   threshold T the image is first clipped to ``[T − 16, T + 16]`` and stretched:
+   everything darker (for dark parts) than ``T − 16`` is part, everything brighter than
+   ``T + 16`` is background, whatever the lighting, while the edges, which cross T, keep
+   their grey-level profile, so that the boundary lies on the iso-line of T (of the image
+   blurred by 1 px). Either image is padded with background so that the background is
+   the majority even when a part fills most of the view (the extractor takes the median
+   grey level for the background). The extractor's own pre-blur is halved (0.5 px
+   instead of 1 px, which suits the crisp simulated camera): photographs are blurred by
+   their lens already.
 
-The boundary therefore lies on the iso-line of grey level T (of the image blurred by
-1 px): under a strong lighting gradient across a part, the boundary shifts by a fraction
-of a pixel where the local mid-level differs from T.
+Limits (measured on drawn images, 10 views of a part against its model made from another
+image, noise 2–6 grey levels): with a lens blur of 0.6 px the largest ``d_O`` was 0.05 for
+a pentagon and 0.06 for a right triangle with a 37° corner; with 1.2 px, 0.05 for the
+pentagon but 0.29–0.34 for the triangle, whose acute corner the polygon then cuts off
+(4–5 vertices; the extractor's default 1 px pre-blur: 0.31, 6 vertices); from 2 px on the
+extractor's sub-pixel boundary breaks up (16–88 vertices, ``d_O`` 0.5–1.1). Keep photos
+sharp (or reduce them so that an edge is about a pixel wide) and parts large.
 
 :func:`model_from_image` needs exactly one part in view (specks below 5 % of the largest
 object's area are ignored); :func:`recognise_image` matches every part with the library's
@@ -34,8 +45,8 @@ per-model acceptance (:mod:`kiel_drake.vision.recognition`). :func:`draw_recogni
 and :func:`model_figure` give the annotated pictures (OpenCV drawing; a matplotlib
 ``Figure`` created here, never pyplot).
 
-Hand-written: the polarity rule, the clipping and padding, the checks; OpenCV does the
-conversion, Otsu, blur and drawing.
+Hand-written: the lighting surface (least squares by NumPy), the polarity rule, the
+clipping and padding, the checks; OpenCV does the conversion, Otsu, blur and drawing.
 """
 
 from __future__ import annotations
@@ -209,17 +220,21 @@ def _lighting(blurred: np.ndarray, polarity: str) -> tuple[np.ndarray, float, st
     image minus that surface, and the polarity.
 
     Fitted three times by least squares to the pixels of the background class (every
-    fourth pixel in each direction), starting from all pixels; the surface is offset to
-    keep the background's mean grey level, so the threshold stays a grey level.
+    fourth pixel in each direction), starting from the background class of Otsu's threshold
+    of the image itself (under a strong gradient that is only part of the background, but
+    a surface fitted to part of a smooth background extends to the rest of it); the
+    surface is offset to keep the background's mean grey level, so the threshold stays a
+    grey level.
     """
     h, w = blurred.shape
     vv, uu = np.mgrid[0:h:4, 0:w:4].astype(np.float64)
     uu, vv = uu.ravel() / w - 0.5, vv.ravel() / h - 0.5
     basis = np.column_stack((np.ones_like(uu), uu, vv, uu * uu, uu * vv, vv * vv))
     sample = blurred[0:h:4, 0:w:4].ravel().astype(np.float64)
-    table = np.ones(sample.shape, dtype=bool)
+    t = _otsu(sample)
+    chosen = _border_polarity(blurred, t) if polarity == "auto" else polarity
+    table = sample >= t if chosen == "dark-on-light" else sample < t
     coef = np.zeros(6)
-    chosen = polarity
     for _ in range(3):
         if np.count_nonzero(table) < 12:
             break
@@ -227,8 +242,7 @@ def _lighting(blurred: np.ndarray, polarity: str) -> tuple[np.ndarray, float, st
         resid = sample - basis @ coef + coef[0]
         t = _otsu(resid)
         if polarity == "auto":
-            full = blurred - _surface(coef, h, w) + np.float32(coef[0])
-            chosen = _border_polarity(full, t)
+            chosen = _border_polarity(blurred - _surface(coef, h, w), t)
         table = resid >= t if chosen == "dark-on-light" else resid < t
     surface = _surface(coef, h, w)
     flat = blurred - surface
@@ -255,6 +269,7 @@ def segment(
     min_area: float = 80.0,
     epsilon: float = 1.2,
     min_contrast: float = 20.0,
+    blur_sigma: float = 0.5,
 ) -> Segmentation:
     """Find the parts of an image by a global grey level (see the module docstring).
 
@@ -271,6 +286,8 @@ def segment(
     min_contrast : float
         With Otsu's threshold: fewer grey levels than this between the classes means no
         object (the result has no objects).
+    blur_sigma : float
+        The extractor's pre-blur (px); see the module docstring.
 
     Returns
     -------
@@ -299,17 +316,22 @@ def segment(
     result = Segmentation(threshold, polarity, otsu, contrast, [])
     if contrast == 0.0 or (otsu and contrast < min_contrast):
         return result
-    # clip to the band around T and stretch it: part and background become flat plateaus
-    low = threshold - CLIP
-    band = (np.clip(work, low, threshold + CLIP) - low) * _STRETCH
-    band = np.round(band).astype(np.uint8)  # 0 .. 2 CLIP · stretch = 128
     dark = polarity == "dark-on-light"
+    if otsu:  # the flattened image; the extractor finds its own level for each part
+        prepared = np.clip(np.round(work), 0, 255).astype(np.uint8)
+        table = blurred >= threshold if dark else blurred < threshold
+        background = int(np.clip(np.round(np.median(work[table])), 0, 255))
+    else:  # clip to the band around T and stretch it: flat plateaus either side of T
+        low = threshold - CLIP
+        prepared = np.round((np.clip(work, low, threshold + CLIP) - low) * _STRETCH)
+        prepared = prepared.astype(np.uint8)  # 0 .. 2 CLIP · stretch = 128
+        background = int(round(2.0 * CLIP * _STRETCH)) if dark else 0
     pad = int(np.ceil(0.25 * max(h, w))) + 2
-    background = int(round(2.0 * CLIP * _STRETCH)) if dark else 0
-    padded = cv2.copyMakeBorder(band, pad, pad, pad, pad, cv2.BORDER_CONSTANT,
+    padded = cv2.copyMakeBorder(prepared, pad, pad, pad, pad, cv2.BORDER_CONSTANT,
                                 value=background)
     found = extract_objects(padded, polarity="dark" if dark else "bright", min_area=min_area,
-                            epsilon=epsilon, background_size=0)
+                            epsilon=epsilon, background_size=0, blur_sigma=blur_sigma,
+                            min_contrast=min_contrast if otsu else 20.0)
     shift = np.array([pad, pad], dtype=float)
     objects = []
     for o in found:
@@ -377,8 +399,10 @@ def model_from_image(
     parts = [o for o in seg.objects if o.area >= SPECK_FRACTION * largest]
     if len(parts) > 1:
         areas = ", ".join(f"{o.area:.0f}" for o in parts[:5])
+        cut = sum(not o.whole for o in parts)
+        where = f", {cut} at the image border" if cut else ""
         raise ValueError(f"{len(parts)} objects found where one is expected (areas {areas} "
-                         f"px²; {how}); show the part alone")
+                         f"px²{where}; {how}); show the part alone")
     if not parts[0].whole:
         raise ValueError(f"the object touches the image border ({how}); a model needs the "
                          "whole part in view")

@@ -60,3 +60,20 @@ def test_latest_triple_of_the_same_models_wins():
     table = {(0, "a"): 0.05, (1, "b"): 0.02}
     matches = match_pairs(2, RelationSet([old, new]), lambda i, n: table.get((i, n), 1.0), 0.2)
     assert matches[0].relation is new
+
+
+def test_match_pairs_with_a_per_model_acceptance():
+    rels = RelationSet([Relation("a", "b", 0.1, 0.0, np.array([0.1, 0.0]))])
+    table = {(0, "a"): 0.15, (1, "b"): 0.05, (2, "a"): 0.05}
+    acceptance = {"a": 0.2, "b": 0.04}.get
+    # object 1 is 0.05 from "b", beyond b's acceptance 0.04: no pair, whatever d_R
+    assert match_pairs(3, rels, lambda i, n: table.get((i, n), 1.0), acceptance) == []
+    acceptance = {"a": 0.1, "b": 0.3}.get
+    matches = match_pairs(3, rels, lambda i, n: table.get((i, n), 1.0), acceptance)
+    # object 0 (0.15 from "a") is beyond a's 0.1; object 2 is within
+    assert [(m.grasped_index, m.target_index) for m in matches] == [(2, 1)]
+    assert matches[0].distance == pytest.approx(0.05)
+    # a relation whose model is unknown is never matched (acceptance -1)
+    other = RelationSet([Relation("x", "b", 0.0, 0.0, np.zeros(2))])
+    assert match_pairs(3, other, lambda i, n: table.get((i, n), float("inf")),
+                       {"x": -1.0, "b": 0.3}.get) == []

@@ -279,7 +279,8 @@ def test_skipping_by_lower_bound_gives_the_exhaustive_result(library, monkeypatc
             img = render_scene([GroundTruth(name, (256.0, 256.0), 0.7 * k - 0.3, sc)], rng=rng)
             (o,) = extract_objects(img)
             models.append(model_from_object(f"{name}_{k}", o))
-    lib = ModelLibrary(models)
+    with pytest.warns(ResolutionWarning, match="cannot be told apart"):  # 20 % size steps
+        lib = ModelLibrary(models)
     truths = [
         GroundTruth("triangle_block", (110.0, 100.0), 2.2, 1.1),
         GroundTruth("arch", (370.0, 110.0), -0.7, 0.9),
@@ -385,3 +386,20 @@ def test_rotations_refined_together_as_one_by_one(library):
         alone = refine_rotation(m.boundary - m.centroid, r.object.boundary - r.centroid,
                                 r.scale, p.rotation)
         assert r.rotation == pytest.approx(alone, abs=1e-12)
+
+
+def test_chiral_set_of_the_benchmark_on_two_scenes():
+    rows = bench.chiral_rows(n_scenes=2, seed=4)
+    by = {(r["metric"], r["method"]): r["value"] for r in rows}
+    assert by[("chiral set: model instances", "-")] >= 12
+    assert by[("chiral set: distractor instances", "-")] >= 8
+    assert by[("chiral set: false accepts", "per-model + negatives")] == 0
+    assert by[("chiral set: correct model", "per-model + negatives")] >= 90.0
+    assert by[("chiral set: false accepts", f"one threshold {DEFAULT_THRESHOLD}")] > 0
+    for name in ("chiral_quad", "chiral_pentagon", "chiral_hexagon"):
+        tau = by[(f"chiral set: acceptance {name}", "per-model")]
+        assert 0.1 < tau < 0.18  # half of 0.24-0.34
+    exact = {k: turning_distance(bench.CHIRAL_SHAPES[k],
+                                 bench.CHIRAL_SHAPES["mirrored_" + k.split("_", 1)[1]]).distance
+             for k in ("chiral_quad", "chiral_pentagon", "chiral_hexagon")}
+    assert all(0.2 <= d <= 0.35 for d in exact.values())

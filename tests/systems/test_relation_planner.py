@@ -1,0 +1,68 @@
+"""RelationPlanner with the recogniser's per-model acceptance (drawn images, no rendering)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from drawn_parts import PENTAGON, RECTANGLE, draw_parts, place
+
+from kiel_drake.planning.relations import Relation, RelationSet
+from kiel_drake.systems.arrange import RelationPlanner
+from kiel_drake.vision.image_recognition import model_from_image, recognise_image
+from kiel_drake.vision.plane import PlaneCalibration
+from kiel_drake.vision.recognition import DEFAULT_THRESHOLD, ModelLibrary
+
+SIZE = (360, 480)
+# image px → table m: 0.4 mm a pixel, v down is y down the table (a mirror, as a camera has)
+CALIBRATION = PlaneCalibration(H=np.array([[4e-4, 0, 0], [0, -4e-4, 0], [0, 0, 1.0]]),
+                               rms_error_m=0.0, max_error_m=0.0, n_points=9)
+
+
+@pytest.fixture(scope="module")
+def library() -> ModelLibrary:
+    pentagon = model_from_image("pentagon", draw_parts([place(PENTAGON, (240, 180), 0.3, 1.2)],
+                                                       size=SIZE))
+    plate = model_from_image("plate", draw_parts([place(RECTANGLE, (240, 180), 0.0, 0.9)],
+                                                 size=SIZE, seed=1))
+    return ModelLibrary([pentagon, plate])
+
+
+def scene(pentagon_scale: float = 1.2, mirrored: bool = False, seed: int = 2) -> np.ndarray:
+    return draw_parts([place(PENTAGON, (140, 130), 1.0, pentagon_scale, mirrored=mirrored),
+                       place(RECTANGLE, (340, 240), 0.6, 0.9)], size=SIZE, seed=seed)
+
+
+def planner(library, **kwargs) -> RelationPlanner:
+    relation = Relation("pentagon", "plate", phi=0.4, z=0.0, v=np.array([0.2, 0.1]))
+    return RelationPlanner(library, RelationSet([relation]), CALIBRATION, **kwargs)
+
+
+def test_pair_of_recognised_parts_is_matched(library):
+    recs = recognise_image(scene(), library)
+    assert sorted(r.model for r in recs) == ["pentagon", "plate"]
+    answer = planner(library).plan(recs)
+    assert answer.ok, answer.message
+    assert answer.message.startswith("restoring (pentagon, R, plate)")
+    assert answer.distance <= library.threshold("pentagon")
+
+
+def test_the_planner_applies_each_model_s_own_acceptance(library):
+    """A pentagon 25 % larger is 0.09 from the model (the area term of eq. 6): within the
+    old single threshold of 0.33, beyond the pentagon's own acceptance (half its distance to
+    its mirror image, about 0.08)."""
+    recs = recognise_image(scene(pentagon_scale=1.5), library, acceptance=DEFAULT_THRESHOLD)
+    big = next(r for r in recs if r.candidate == "pentagon")
+    tau = library.threshold("pentagon")
+    assert big.accepted and tau < big.distance < DEFAULT_THRESHOLD
+    refused = planner(library).plan(recs)
+    assert not refused.ok and refused.message == "no known relation in view"
+    single = planner(library, threshold=DEFAULT_THRESHOLD).plan(recs)
+    assert single.ok and single.distance == pytest.approx(big.distance, abs=1e-9)
+
+
+def test_a_mirrored_part_is_not_restored(library):
+    recs = recognise_image(scene(mirrored=True), library)
+    mirrored = next(r for r in recs if r.candidate == "pentagon")
+    assert not mirrored.accepted and "mirror image" in mirrored.refusal
+    answer = planner(library).plan(recs)
+    assert not answer.ok and answer.message == "no known relation in view"
