@@ -49,15 +49,17 @@ width), and the best is returned. The result is exact up to floating-point round
 
 Speed: compiled with numba
 --------------------------
-Two 64-vertex polygons take about 0.1 ms (polygons in; under 0.05 ms for precomputed
-:class:`TurningFunction` objects), against 0.5–0.9 ms for the same algorithm in numpy: the
+Two 64-vertex polygons take about 0.1 ms (polygons in; 0.05 ms for precomputed
+:class:`TurningFunction` objects), against 0.5 ms (0.16 ms) for the same algorithm in
+numpy, measured side by side on a shared 2-core machine: the
 numpy version is a few hundred small array operations, whose per-call overhead (about 1 µs
 each) was most of the time, and no rearrangement of them came near the 0.2 ms target. The
 loops therefore live in :mod:`kiel_drake.vision.turning_kernels`, compiled by numba
 (``cache=True``: the machine code is kept on disk, next to the module or in numba's
 user-wide cache directory, and compiled in memory when neither is writable). Compiling
-them takes 5–15 s once (then loading them about 1 s per process, most of it importing
-numba); numba is imported only when a turning function is first computed. The m·n events
+them took 18–22 s once on that machine under load (loading them from the cache then
+takes about 1.5 s per process, a quarter of it importing numba); numba is imported only
+when a turning function is first computed. The m·n events
 are still sorted by numpy (its vectorised sort beats numba's). The numpy versions stay
 (``_clean``, ``_segments_intersect_numpy``, ``_distance_numpy``): they run when numba
 cannot be imported, and the tests check the kernels against them.
