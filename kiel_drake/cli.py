@@ -510,7 +510,7 @@ def run_recognise(args) -> int:
     library = ModelLibrary.load(_library_path(args.library))
     images = [(Path(p), read_image(p)) for p in args.images]  # a bad file: nothing written
     out = Path(args.out)
-    rows, written = [], []
+    rows = []
     for path, image in images:
         recognitions = recognise_image(image, library, threshold=args.threshold,
                                        polarity=args.polarity)
@@ -528,7 +528,7 @@ def run_recognise(args) -> int:
             })
         target = out / f"{_file_stem(path.stem)}_recognised.png"
         drawn = draw_recognitions(image, recognitions, library)
-        written.append(write_png(target, cv2.cvtColor(drawn, cv2.COLOR_RGB2BGR)))
+        write_png(target, cv2.cvtColor(drawn, cv2.COLOR_RGB2BGR))
     print_table(rows, title=f"recognised against {len(library)} model(s)")
     print(f"annotated images in {out}/")
     return 0

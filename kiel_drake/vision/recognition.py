@@ -818,7 +818,7 @@ class Recognition:
     object : FlatObject
         The image object.
     model : str or None
-        Name of the accepted model; None when no model is below the threshold.
+        Name of the accepted model; None when the object is refused (:attr:`refusal`).
     distance : float
         ``d_O`` (eq. 6) to the best candidate model (``inf`` if there was no candidate).
     shape_distance : float
