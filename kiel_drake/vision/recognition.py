@@ -11,7 +11,8 @@ object's contour polygon, its normalised area ``F_A`` (circularity) and its size
 2. the object metric of eq. 6,
    ``d_O = sqrt(d2(A_1, A_2)² + [ω (|F_1/F_2 − 1| + |F_2/F_1 − 1|)]²)``, with ``d2`` the
    turning-function metric of eq. 2 (:func:`kiel_drake.vision.turning.turning_distance`);
-3. acceptance of the best model when ``d_O`` is below a threshold; otherwise the object is
+3. acceptance of the best model when ``d_O`` is below a threshold — the model's own,
+   derived from the library (below) — and no negative is nearer; otherwise the object is
    unknown (a distractor, §1.4.1).
 
 The best rotation of the turning-function match (the "side effect" noted in §1.4.2) and the
@@ -138,6 +139,11 @@ midway in that gap, 0.329, rounded to 0.33
 0.254, smallest distractor ``d_O`` 0.372, so all 200 instances are accepted and all 160
 distractors rejected (with the former 0.25 one instance at 0.254 was missed). On the
 synthetic benchmark the two are 0.196 and 0.382.
+
+It is now the cap of each model's own acceptance (module docstring): on the same rendered
+benchmark the spanner's acceptance is 0.213, half its distance to its mirror image, and 5
+of its 40 instances, those farther than that, are refused (97.5 % correct, 0 false
+accepts; measured).
 
 The margins are about 0.05 on either side. The disc is kept from the nut mostly by its size:
 their shapes alone are only d2 ≈ 0.30 apart (exact outlines, and measured), and it is the
