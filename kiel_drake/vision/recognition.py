@@ -142,8 +142,8 @@ synthetic benchmark the two are 0.196 and 0.382.
 
 It is now the cap of each model's own acceptance (module docstring): on the same rendered
 benchmark the spanner's acceptance is 0.213, half its distance to its mirror image, and 5
-of its 40 instances, those farther than that, are refused (97.5 % correct, 0 false
-accepts; measured).
+of the 200 model instances are refused (97.5 % correct, 0 false accepts; on the first 10
+scenes both refusals were spanners at 0.213 and 0.255).
 
 The margins are about 0.05 on either side. The disc is kept from the nut mostly by its size:
 their shapes alone are only d2 ≈ 0.30 apart (exact outlines, and measured), and it is the
