@@ -227,7 +227,7 @@ def load(path: str | os.PathLike, kind: str, max_version: int = 1) -> dict:
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise StoreError(f"{path}: not a kiel_drake knowledge file")
     if document.get("kind") != kind:
-        raise StoreError(f"{path}: holds a '{_short(document.get('kind'))}', "
+        raise StoreError(f"{path}: holds a {_short(document.get('kind'))}, "
                          f"expected a '{kind}'")
     if "version" not in document:
         raise StoreError(f"{path}: field 'version': missing")

@@ -81,8 +81,11 @@ def format_table(rows: Sequence[Mapping[str, Any]], width: int = 110) -> str:
     blocks: list[list[str]] = []
     first, rest = columns[0], columns[1:]
     block: list[str] = [first]
-    for c in rest:
-        if sum(widths[k] + 2 for k in block) + widths[c] > width and len(block) > 1:
+    for k_col, c in enumerate(rest):
+        # A text column at the end may run long (the terminal wraps it); others split.
+        last_text = k_col == len(rest) - 1 and text[c]
+        need = 0 if last_text else widths[c]
+        if sum(widths[k] + 2 for k in block) + need > width and len(block) > 1:
             blocks.append(block)
             block = [first]
         block.append(c)

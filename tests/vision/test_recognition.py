@@ -15,6 +15,7 @@ from kiel_drake.vision.recognition import (
     DEFAULT_THRESHOLD,
     ModelLibrary,
     ObjectModel,
+    ResolutionWarning,
     area_term,
     model_from_object,
     object_distance,
@@ -224,7 +225,7 @@ def test_library_errors(library, tmp_path):
         ModelLibrary.load(other)
     broken = tmp_path / "broken.json"
     save(broken, "model_library", {"models": [{"name": "a"}]})
-    with pytest.raises(StoreError, match="invalid"):
+    with pytest.raises(StoreError, match=r"broken.json: field 'models\[0\].polygon': missing"):
         ModelLibrary.load(broken)
     with pytest.raises(StoreError):
         ModelLibrary.load(tmp_path / "missing.json")
@@ -278,7 +279,8 @@ def test_skipping_by_lower_bound_gives_the_exhaustive_result(library, monkeypatc
             img = render_scene([GroundTruth(name, (256.0, 256.0), 0.7 * k - 0.3, sc)], rng=rng)
             (o,) = extract_objects(img)
             models.append(model_from_object(f"{name}_{k}", o))
-    lib = ModelLibrary(models)
+    with pytest.warns(ResolutionWarning, match="cannot be told apart"):  # 20 % size steps
+        lib = ModelLibrary(models)
     truths = [
         GroundTruth("triangle_block", (110.0, 100.0), 2.2, 1.1),
         GroundTruth("arch", (370.0, 110.0), -0.7, 0.9),
@@ -309,10 +311,19 @@ def test_equal_models_first_in_library_order_wins(library):
     arch = library["arch"]
     twin = dataclasses.replace(arch, name="arch_twin")
     objs = scene([GroundTruth("arch", (256.0, 256.0), 0.4, 1.05)], seed=23)
-    (r,) = recognise(objs, ModelLibrary([arch, twin, library["triangle_block"]]))
+    with pytest.warns(ResolutionWarning, match="'arch_twin' and 'arch' cannot be told apart"):
+        first = ModelLibrary([arch, twin, library["triangle_block"]])
+    (r,) = recognise(objs, first, threshold=DEFAULT_THRESHOLD)
     assert r.model == "arch"
-    (r,) = recognise(objs, ModelLibrary([library["triangle_block"], twin, arch]))
+    with pytest.warns(ResolutionWarning):
+        second = ModelLibrary([library["triangle_block"], twin, arch])
+    (r,) = recognise(objs, second, threshold=DEFAULT_THRESHOLD)
     assert r.model == "arch_twin"
+    # with the per-model acceptance two equal models refuse what they cannot tell apart
+    (r,) = recognise(objs, second)
+    assert r.model is None and r.candidate == "arch_twin"
+    assert second.threshold("arch") == second.threshold("arch_twin") == 0.0
+    assert r.refusal == "d_O above its acceptance 0.000"
 
 
 def test_rotation_refinement_tolerance(library):
@@ -375,3 +386,20 @@ def test_rotations_refined_together_as_one_by_one(library):
         alone = refine_rotation(m.boundary - m.centroid, r.object.boundary - r.centroid,
                                 r.scale, p.rotation)
         assert r.rotation == pytest.approx(alone, abs=1e-12)
+
+
+def test_chiral_set_of_the_benchmark_on_two_scenes():
+    rows = bench.chiral_rows(n_scenes=2, seed=4)
+    by = {(r["metric"], r["method"]): r["value"] for r in rows}
+    assert by[("chiral set: model instances", "-")] >= 12
+    assert by[("chiral set: distractor instances", "-")] >= 8
+    assert by[("chiral set: false accepts", "per-model + negatives")] == 0
+    assert by[("chiral set: correct model", "per-model + negatives")] >= 90.0
+    assert by[("chiral set: false accepts", f"one threshold {DEFAULT_THRESHOLD}")] > 0
+    for name in ("chiral_quad", "chiral_pentagon", "chiral_hexagon"):
+        tau = by[(f"chiral set: acceptance {name}", "per-model")]
+        assert 0.1 < tau < 0.18  # half of 0.24-0.34
+    exact = {k: turning_distance(bench.CHIRAL_SHAPES[k],
+                                 bench.CHIRAL_SHAPES["mirrored_" + k.split("_", 1)[1]]).distance
+             for k in ("chiral_quad", "chiral_pentagon", "chiral_hexagon")}
+    assert all(0.2 <= d <= 0.35 for d in exact.values())
