@@ -69,12 +69,17 @@ model's acceptance from the distances that matter:
   the distance is the asymmetry of the polygon approximations, below ``ν_m``; the margin
   1.5 keeps a symmetric part from refusing its own images). A mirror image that another
   model already stands for (within either's spread) is not kept as a negative.
-* **Acceptance** ``τ_m = min(0.33, ½ · min_n d_O(m, n))`` over every other model and
-  kept negative n. Half the distance: if ``d_O(o, m) ≤ ½ d_O(m, n)`` then
-  ``d_O(o, n) ≥ ½ d_O(m, n) ≥ d_O(o, m)`` (triangle inequality of d2, Arkin et al.; the
-  area term of eq. 6 only adds to both), so an accepted object is never nearer to another
-  known shape than to its model. The cap is the data-chosen :data:`DEFAULT_THRESHOLD`,
-  which keeps unknown distractors out. Model-to-model distances use ``ω = 0.1``.
+* **Acceptance** ``τ_m = min(0.33, max(½ D_m, D_m − ν_m))`` with ``D_m = min_n d_O(m, n)``
+  over every other model and kept negative n. An object is accepted as m only when m is
+  also the nearest of all models and negatives, so ``τ_m`` need not decide between known
+  shapes; it keeps out what lies between them. ``D_m − ν_m``: an object within it of m is
+  farther than ``ν_m`` from the rival n (triangle inequality of d2, Arkin et al.; the area
+  term of eq. 6 only adds to both), i.e. outside the scatter of n's own images, so n's
+  images are never taken for m. It is never set below ``½ D_m``, which alone guarantees
+  ``d_O(o, n) ≥ d_O(o, m)``. The cap is the data-chosen :data:`DEFAULT_THRESHOLD`, which
+  keeps unknown distractors out. Model-to-model distances use ``ω = 0.1``. (Half the
+  distance alone, the first rule tried, refused 5 of 200 rendered spanner images whose
+  scatter, up to 0.264, exceeds half the spanner's 0.426 to its mirror image.)
 * **Resolution warning**: two models, or a model and its mirror image, whose distance is
   below twice the larger spread (``τ`` would then be below the spread, so genuine images
   get refused) cannot be told apart at this camera resolution; adding them emits a
@@ -140,10 +145,7 @@ midway in that gap, 0.329, rounded to 0.33
 distractors rejected (with the former 0.25 one instance at 0.254 was missed). On the
 synthetic benchmark the two are 0.196 and 0.382.
 
-It is now the cap of each model's own acceptance (module docstring): on the same rendered
-benchmark the spanner's acceptance is 0.213, half its distance to its mirror image, and 5
-of the 200 model instances are refused (97.5 % correct, 0 false accepts; on the first 10
-scenes both refusals were spanners at 0.213 and 0.255).
+It is now the cap of each model's own acceptance (module docstring).
 
 The margins are about 0.05 on either side. The disc is kept from the nut mostly by its size:
 their shapes alone are only d2 ≈ 0.30 apart (exact outlines, and measured), and it is the
@@ -462,7 +464,8 @@ class Acceptance:
     nearest_distance : float
         ``d_O`` to it (``inf`` when there is none).
     rule : str
-        Which term set ``τ_m``: ``"half the distance to <nearest>"`` or ``"the cap 0.33"``.
+        Which term set ``τ_m``: ``"the distance to <nearest> less the spread"``, ``"half the
+        distance to <nearest>"`` or ``"the cap 0.33"``.
     """
 
     model: str
@@ -557,10 +560,16 @@ class ModelLibrary:
             for key in rivals:
                 if key != name and self._distances[(name, key)] < best:
                     best_key, best = key, self._distances[(name, key)]
-            threshold = min(DEFAULT_THRESHOLD, 0.5 * best)
+            nu = self._spreads[name]
+            reach = max(0.5 * best, best - nu)
+            threshold = min(DEFAULT_THRESHOLD, reach)
             nearest = None if best_key is None else self._label(best_key)
-            rule = (f"half the distance to {nearest}" if 0.5 * best < DEFAULT_THRESHOLD
-                    else f"the cap {DEFAULT_THRESHOLD}")
+            if reach >= DEFAULT_THRESHOLD:
+                rule = f"the cap {DEFAULT_THRESHOLD}"
+            elif best - nu > 0.5 * best:
+                rule = f"the distance to {nearest} less the spread"
+            else:
+                rule = f"half the distance to {nearest}"
             table[name] = Acceptance(
                 model=name, threshold=float(threshold), spread=float(self._spreads[name]),
                 mirror_distance=float(self._distances[(name, "~" + name)]),

@@ -47,10 +47,10 @@ def test_pair_of_recognised_parts_is_matched(library):
 
 
 def test_the_planner_applies_each_model_s_own_acceptance(library):
-    """A pentagon 25 % larger is 0.09 from the model (the area term of eq. 6): within the
-    old single threshold of 0.33, beyond the pentagon's own acceptance (half its distance to
-    its mirror image, about 0.08)."""
-    recs = recognise_image(scene(pentagon_scale=1.5), library, acceptance=DEFAULT_THRESHOLD)
+    """A pentagon 50 % larger is about 0.19 from the model (the area term of eq. 6): within
+    the old single threshold of 0.33, beyond the pentagon's own acceptance (its distance to
+    its mirror image less its spread, about 0.13)."""
+    recs = recognise_image(scene(pentagon_scale=1.8), library, acceptance=DEFAULT_THRESHOLD)
     big = next(r for r in recs if r.candidate == "pentagon")
     tau = library.threshold("pentagon")
     assert big.accepted and tau < big.distance < DEFAULT_THRESHOLD

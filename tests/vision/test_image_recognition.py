@@ -192,18 +192,22 @@ def test_mirror_model_is_the_reflection(pentagon):
         turning_distance(PENTAGON, PENTAGON * [-1, 1]).distance, abs=0.03)
 
 
-def test_acceptance_is_half_the_nearest_distance_capped(library):
+def test_acceptance_from_the_nearest_distance_and_the_spread(library):
     rows = {r["model"]: r for r in library.acceptance_rows()}
     pent, tri = library.acceptance("pentagon"), library.acceptance("triangle")
-    # the pentagon: 0.16 from its mirror image, its nearest, so half of that
+    # the pentagon: 0.16 from its mirror image, its nearest; that less its spread
     assert pent.chiral and rows["pentagon"]["mirror"] == "negative"
     assert pent.nearest == "the mirror image of 'pentagon'"
     assert 0.13 < pent.mirror_distance < 0.19
-    assert pent.threshold == pytest.approx(0.5 * pent.mirror_distance)
+    expected = min(DEFAULT_THRESHOLD, max(0.5 * pent.mirror_distance,
+                                          pent.mirror_distance - pent.spread))
+    assert pent.threshold == pytest.approx(expected)
+    assert 0.5 * pent.mirror_distance <= pent.threshold < pent.mirror_distance
     assert rows["pentagon"]["acceptance"] == pent.threshold
     assert library.threshold("pentagon") == pent.threshold
     # the triangle: 0.25 from its mirror
-    assert tri.chiral and tri.threshold == pytest.approx(0.5 * tri.nearest_distance)
+    assert tri.chiral and tri.threshold == pytest.approx(min(DEFAULT_THRESHOLD, max(
+        0.5 * tri.nearest_distance, tri.nearest_distance - tri.spread)))
     assert tri.threshold < DEFAULT_THRESHOLD
     assert {n.name for n in library.negatives} == {"pentagon (mirror image)",
                                                    "triangle (mirror image)"}

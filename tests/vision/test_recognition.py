@@ -398,7 +398,7 @@ def test_chiral_set_of_the_benchmark_on_two_scenes():
     assert by[("chiral set: false accepts", f"one threshold {DEFAULT_THRESHOLD}")] > 0
     for name in ("chiral_quad", "chiral_pentagon", "chiral_hexagon"):
         tau = by[(f"chiral set: acceptance {name}", "per-model")]
-        assert 0.1 < tau < 0.18  # half of 0.24-0.34
+        assert 0.1 < tau < 0.34  # from their 0.24-0.34 to the mirror, less the spread
     exact = {k: turning_distance(bench.CHIRAL_SHAPES[k],
                                  bench.CHIRAL_SHAPES["mirrored_" + k.split("_", 1)[1]]).distance
              for k in ("chiral_quad", "chiral_pentagon", "chiral_hexagon")}
