@@ -13,11 +13,12 @@ plane; the arm then runs round it once at a set speed and returns home.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.trajectories import PiecewisePolynomial
 
 from kiel_drake.robot.kinematics import UnreachablePoseError
 from kiel_drake.robot.motion import MotionPlan
@@ -41,16 +42,24 @@ def boundary_path(contour_px: np.ndarray, calibration: PlaneCalibration,
     return resample_closed(table, spacing)
 
 
-@dataclass
+@dataclass(frozen=True, kw_only=True)
 class FollowerStatus:
-    phase: str = "wait"  # wait → follow → done (or failed)
+    """The follower's abstract state (replaced, never changed, by an update)."""
+
+    #: ``wait`` (for the snake) → ``follow`` → ``done``; or ``failed``.
+    phase: str = "wait"
+    #: What happened, for people.
     message: str = ""
+    #: The closed table path (M, 2) in m, once planned.
     path: np.ndarray | None = None
-    q_trajectory: object = None
-    gripper_trajectory: object = None
+    #: Joint trajectory of the run round the boundary (local time from ``t0``).
+    q_trajectory: PiecewisePolynomial | None = None
+    #: Time (s) the plan was made and started.
     t0: float = 0.0
+    #: Times (s) the tool starts and ends going round the boundary.
     start_follow: float = 0.0
     end_follow: float = 0.0
+    #: Duration (s) of the whole plan (approach, round, lift, home).
     duration: float = 0.0
 
 
@@ -108,29 +117,29 @@ class BoundaryFollower(LeafSystem):
     def _update(self, context, state) -> None:
         s: FollowerStatus = context.get_abstract_state(self._status).get_value()
         t = context.get_time()
-        new = FollowerStatus(**s.__dict__)
+        new = s
         if s.phase == "wait" and len(self.get_input_port(0).Eval(context)) == 0:
-            new.phase, new.message = "failed", "no boundary found (the snake found no object)"
+            new = replace(s, phase="failed",
+                          message="no boundary found (the snake found no object)")
         elif s.phase == "wait" and self.get_input_port(1).Eval(context)[0] > 0.5:
             contour = self.get_input_port(0).Eval(context)
             try:
                 plan, path = self.plan(contour)
             except (ValueError, UnreachablePoseError) as err:
-                new.phase, new.message = "failed", f"no path along the boundary: {err}"
+                new = replace(s, phase="failed", message=f"no path along the boundary: {err}")
             else:
-                new.phase, new.t0, new.path = "follow", t, path
-                new.q_trajectory = plan.q_trajectory()
-                new.gripper_trajectory = plan.gripper_trajectory()
-                new.start_follow = t + plan.marks["follow"]
-                new.end_follow = t + plan.marks["followed"]
-                new.duration = plan.duration
                 length = float(np.linalg.norm(np.diff(np.vstack([path, path[:1]]), axis=0),
                                               axis=1).sum())
-                new.message = (f"following a {length * 1000:.0f} mm boundary, "
-                               f"{len(path)} points, {self._height * 1000:.0f} mm above it")
+                new = FollowerStatus(
+                    phase="follow", t0=t, path=path, q_trajectory=plan.q_trajectory(),
+                    start_follow=t + plan.marks["follow"], end_follow=t + plan.marks["followed"],
+                    duration=plan.duration,
+                    message=f"following a {length * 1000:.0f} mm boundary, {len(path)} points, "
+                            f"{self._height * 1000:.0f} mm above it")
         elif s.phase == "follow" and t >= s.t0 + s.duration:
-            new.phase = "done"
-        state.get_mutable_abstract_state(self._status).set_value(new)
+            new = replace(s, phase="done")
+        if new is not s:
+            state.get_mutable_abstract_state(self._status).set_value(new)
 
     def _local(self, context) -> tuple[FollowerStatus, float]:
         s: FollowerStatus = context.get_abstract_state(self._status).get_value()

@@ -4,15 +4,21 @@ A thin periodic wrapper around :class:`kiel_drake.vision.snake.SnakeStepper` and
 :class:`kiel_drake.vision.snake.CombinedSnakeStepper`: every update advances the snake a
 fixed number of iterations and publishes the current points, so a user (or a meshcat
 recording) can watch the contour close in on the object.
+
+Everything that changes lives in the Context: the start (initial points and rule, an
+abstract parameter that :meth:`Snake.set_start` changes per episode) and the iteration
+(the stepper, the frame it works on and the result, abstract state). A diagram built once
+can run episode after episode from a reset Context.
 """
 
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import AbstractParameterIndex, BasicVector, LeafSystem
 
 from kiel_drake.vision.snake import (
     CombinedSnakeStepper,
@@ -22,23 +28,39 @@ from kiel_drake.vision.snake import (
     dedupe_closed,
 )
 
-__all__ = ["Snake", "SnakeState"]
+__all__ = ["Snake", "SnakeState", "SnakeStart"]
 
 _RULES = ("length", "area", "combined")
+#: Stepper parameters of the combined rule only.
+_COMBINED_ONLY = frozenset({"spacing", "area_max_distance"})
+
+
+@dataclass(frozen=True)
+class SnakeStart:
+    """Abstract parameter of :class:`Snake`: where the snake starts and which rule it runs.
+
+    ``points``: (N, 2) initial points (u, v); ``rule``: ``"combined"``, ``"length"`` or
+    ``"area"``.
+    """
+
+    points: np.ndarray
+    rule: str
 
 
 class SnakeState:
-    """Abstract state of :class:`Snake`: the stepper (None before the first update) and the
-    final result once the stepper is done."""
+    """Abstract state of :class:`Snake`: the frame the snake works on and its stepper (None
+    before the first update), and the final result once the stepper is done."""
 
     def __init__(self) -> None:
+        self.image: np.ndarray | None = None
         self.stepper: SnakeStepper | CombinedSnakeStepper | None = None
         self.result: SnakeResult | None = None
 
     def __deepcopy__(self, memo):
-        # Drake copies abstract state for every update; the image-derived masks inside a
-        # stepper never change after construction, so they are shared, not copied.
+        # Drake copies abstract state for every update; the frame and the image-derived
+        # masks inside a stepper never change after construction, so they are shared.
         new = SnakeState.__new__(SnakeState)
+        new.image = self.image
         new.result = self.result
         new.stepper = _copy_stepper(self.stepper) if self.stepper is not None else None
         return new
@@ -77,7 +99,7 @@ class Snake(LeafSystem):
 
     ``grey_image`` (abstract): an ``(H, W)`` uint8 numpy array (e.g. from ``GreyCamera``).
     The snake is started on the image present at the first update and then works on that
-    frame (its masks are derived once); a scene that moves needs a new ``Snake`` context.
+    frame (its masks are derived once); a scene that moves needs a reset Context.
 
     ``contour`` (abstract): ``(N, 2)`` float array of (u, v) points — the initial points
     before the first update, the current (distinct) pixel points while iterating, the final
@@ -87,7 +109,9 @@ class Snake(LeafSystem):
     ``converged`` (vector, size 1): 1.0 once the energy has converged (the snake is done
     and found a boundary), else 0.0.
 
-    State: one abstract state holding a :class:`SnakeState`.
+    Context: an abstract parameter holding the :class:`SnakeStart` (default: the
+    constructor's ``initial_points`` and ``rule``; :meth:`set_start` changes it in a
+    Context), and an abstract state holding a :class:`SnakeState`.
 
     Parameters
     ----------
@@ -115,9 +139,8 @@ class Snake(LeafSystem):
         **snake_kwargs,
     ) -> None:
         super().__init__()
-        self._initial = check_points(initial_points, None, "initial_points").copy()
-        if rule not in _RULES:
-            raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
+        initial = check_points(initial_points, None, "initial_points").copy()
+        self._check_rule(rule)
         if (
             isinstance(iterations_per_update, bool)
             or not isinstance(iterations_per_update, (int, np.integer))
@@ -128,7 +151,6 @@ class Snake(LeafSystem):
             )
         if not isinstance(period, (int, float)) or not np.isfinite(period) or period <= 0:
             raise ValueError(f"period must be a positive number of seconds, got {period!r}")
-        self._rule = rule
         self._n = int(iterations_per_update)
         self._period = float(period)
         kwargs = dict(snake_kwargs)
@@ -144,7 +166,7 @@ class Snake(LeafSystem):
             "patience",
         }
         if rule == "combined":
-            allowed |= {"spacing", "area_max_distance"}
+            allowed |= _COMBINED_ONLY
         unknown = set(kwargs) - allowed
         if unknown:
             raise TypeError(
@@ -154,38 +176,65 @@ class Snake(LeafSystem):
         self._kwargs = kwargs
         # validate the parameters now, not at the first update
         probe = np.zeros((8, 8), np.uint8)
-        self._make_stepper(probe, np.array([[1.0, 1.0], [6.0, 1.0], [6.0, 6.0]]))
+        self._make_stepper(probe, np.array([[1.0, 1.0], [6.0, 1.0], [6.0, 6.0]]), rule)
+        self._default_start = SnakeStart(points=initial, rule=rule)
 
         self._image_port = self.DeclareAbstractInputPort(
             "grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8))
         )
+        self._start_index = self.DeclareAbstractParameter(
+            AbstractValue.Make(self._default_start)
+        )
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(SnakeState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
-        ticket = {self.abstract_state_ticket(self._state_index)}
+        tickets = {
+            self.abstract_state_ticket(self._state_index),
+            self.abstract_parameter_ticket(AbstractParameterIndex(self._start_index)),
+        }
         self.DeclareAbstractOutputPort(
             "contour",
             lambda: AbstractValue.Make(np.zeros((0, 2))),
             self._calc_contour,
-            prerequisites_of_calc=ticket,
+            prerequisites_of_calc=tickets,
         )
         self.DeclareVectorOutputPort(
-            "converged", BasicVector(1), self._calc_converged, prerequisites_of_calc=ticket
+            "converged", BasicVector(1), self._calc_converged, prerequisites_of_calc=tickets
         )
 
     @property
     def rule(self) -> str:
-        """``"combined"``, ``"length"`` or ``"area"``."""
-        return self._rule
+        """The default rule: ``"combined"``, ``"length"`` or ``"area"``."""
+        return self._default_start.rule
 
     @property
     def period(self) -> float:
         """Update period, s."""
         return self._period
 
-    def _make_stepper(self, image: np.ndarray, points: np.ndarray):
-        if self._rule == "combined":
+    @staticmethod
+    def _check_rule(rule: object) -> None:
+        if rule not in _RULES:
+            raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
+
+    def _make_stepper(self, image: np.ndarray, points: np.ndarray, rule: str):
+        if rule == "combined":
             return CombinedSnakeStepper(image, points, **self._kwargs)
-        return SnakeStepper(image, points, rule=self._rule, **self._kwargs)
+        kwargs = {k: v for k, v in self._kwargs.items() if k not in _COMBINED_ONLY}
+        return SnakeStepper(image, points, rule=rule, **kwargs)
+
+    def get_start(self, context) -> SnakeStart:
+        """The :class:`SnakeStart` (initial points and rule) held in ``context``."""
+        return context.get_abstract_parameter(self._start_index).get_value()
+
+    def set_start(self, context, initial_points: np.ndarray, rule: str | None = None) -> None:
+        """Start the snake in ``context`` from ``initial_points`` with ``rule`` (default:
+        the constructor's rule). Call it on a reset Context, before the first update."""
+        points = check_points(initial_points, None, "initial_points").copy()
+        rule = self.rule if rule is None else rule
+        self._check_rule(rule)
+        context.get_mutable_abstract_parameter(self._start_index).set_value(
+            SnakeStart(points=points, rule=rule)
+        )
 
     def get_snake_state(self, context) -> SnakeState:
         """The :class:`SnakeState` held in ``context`` (read-only use)."""
@@ -198,8 +247,9 @@ class Snake(LeafSystem):
         if holder.stepper is None:
             if not self._image_port.HasValue(context):
                 return
-            image = self._image_port.Eval(context)
-            holder.stepper = self._make_stepper(image, self._initial)
+            start = self.get_start(context)
+            holder.image = self._image_port.Eval(context)
+            holder.stepper = self._make_stepper(holder.image, start.points, start.rule)
         holder.stepper.step(self._n)
         if holder.stepper.done:
             holder.result = holder.stepper.result(refine=self._refine)
@@ -211,7 +261,7 @@ class Snake(LeafSystem):
         elif holder.stepper is not None:
             points = dedupe_closed(holder.stepper.points.astype(float))
         else:
-            points = self._initial
+            points = self.get_start(context).points
         output.set_value(np.array(points, dtype=float))
 
     def _calc_converged(self, context, output) -> None:
