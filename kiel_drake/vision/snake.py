@@ -63,7 +63,9 @@ pixel grids; each can be seen in the code below):
 * *no growth*: a point may not leave the initial polygon; small self-intersection loops
   ("ears") are cut out after every iteration;
 * *pruning* (length rule): a point left floating on the background whose removal does not
-  let the polygon cross an object is removed from the result;
+  let the polygon cross an object is removed from the result; one that objects reach
+  past (its neighbours' chord cuts a corner or an arc) is replaced by the hull of those
+  object pixels (OpenCV's convex hull), moved out to the background;
 * *sub-pixel refinement* (:func:`refine_subpixel`): after convergence the points sit on
   background pixels just outside the object; each is moved along the local normal to
   where the bilinearly interpolated grey profile crosses the level half way between
@@ -75,11 +77,12 @@ pixel grids; each can be seen in the code below):
 The segment test and the pruning use the background-relative jump also when
 ``jump="local"`` is chosen.
 
-Known limitation: a point can stay held off the convex hull by a corner (its every move
-would pull a segment through the object) when neighbouring resting points sit a few
-pixels off the object's corners; pruning removes it unless that would cut a corner by more
-than ``PRUNE_DEPTH``. On the benchmark scenes this happens for the length rule on an arch
-rotated by 17° (one point ~12 px off the hull); the combined rule repairs it.
+A point can stay held off the convex hull by a corner (its every move would pull a
+segment through the object) when neighbouring resting points sit a few pixels off the
+object's corners, or when the hull's edge is tangent to an arc between them. The result
+step prunes such a point, or wraps it onto the objects that reach past its neighbours'
+chord (the length rule on the benchmark's arch rotated by 17°: 11.3 px off the hull
+without the wrapping, 2.5 px with it; on rendered assemblies up to 15 px before).
 """
 
 from __future__ import annotations
@@ -128,6 +131,8 @@ DETOUR_SLACK = 0.5
 SEGMENT_DEPTH = {"length": 2.0, "area": 1.5}
 #: Object depth (px) that a pruned point's triangle may not contain.
 PRUNE_DEPTH = 4.0
+#: Rounds of pruning and wrapping floating points onto the objects (length rule).
+WRAP_ROUNDS = 8
 #: Connected refused regions smaller than this (px) do not count as an object.
 MIN_OBJECT_PIXELS = 9
 
@@ -909,35 +914,96 @@ class SnakeStepper:
 
     # ------------------------------------------------------------------ result
     def _prune_floating(self, pts: np.ndarray) -> np.ndarray:
-        """Remove points left floating on the background (length rule).
+        """Remove, or wrap onto the objects, points left floating on the background
+        (length rule).
 
         A point can be held off the convex hull when every move would pull one of its
-        segments across an object corner. It is removed when no object lies within a few
-        pixels of it and the triangle it forms with its neighbours holds no deep object
-        interior: removing it only shortens the snake.
+        segments across an object corner. Such a point (no object within a few pixels) is
+        removed when the triangle it forms with its neighbours holds no deep object
+        interior: removing it only shortens the snake. Otherwise objects reach into that
+        triangle (a corner or an arc bulging past the chord of the neighbours): the point
+        is replaced by the hull of the object pixels in the triangle (the convex hull's
+        chain between the two neighbours, on the point's side), each vertex moved out to
+        the first background pixel. That is where the length rule's points would come to
+        rest if no corner held them off.
         """
         far = SEGMENT_DEPTH[self.rule] + 2.5
-        changed = True
-        while changed and len(pts) > 3:
+        objects = None
+        for _ in range(WRAP_ROUNDS):
             changed = False
             i = 0
             while i < len(pts) and len(pts) > 3:
                 p = pts[i]
-                if self._clearance[p[1], p[0]] > far:
-                    tri = np.array([pts[i - 1], p, pts[(i + 1) % len(pts)]])
-                    (u0, v0), (u1, v1) = tri.min(axis=0), tri.max(axis=0)
-                    roi = self._deep[v0 : v1 + 1, u0 : u1 + 1]
-                    blocked = False
-                    if roi.any():
-                        mask = np.zeros(roi.shape, np.uint8)
-                        cv2.fillConvexPoly(mask, (tri - [u0, v0]).astype(np.int32), 1)
-                        blocked = bool(np.any(roi & (mask > 0)))
-                    if not blocked:
-                        pts = np.delete(pts, i, axis=0)
-                        changed = True
-                        continue
-                i += 1
+                if self._clearance[p[1], p[0]] <= far:
+                    i += 1
+                    continue
+                tri = np.array([pts[i - 1], p, pts[(i + 1) % len(pts)]])
+                (u0, v0), (u1, v1) = tri.min(axis=0), tri.max(axis=0)
+                mask = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.uint8)
+                cv2.fillConvexPoly(mask, (tri - [u0, v0]).astype(np.int32), 1)
+                inside = mask > 0
+                if not np.any(self._deep[v0 : v1 + 1, u0 : u1 + 1] & inside):
+                    pts = np.delete(pts, i, axis=0)
+                    changed = True
+                    continue
+                if objects is None:
+                    objects = self._object_pixels()
+                chain = self._wrap_chain(pts, i, objects[v0 : v1 + 1, u0 : u1 + 1] & inside,
+                                         (u0, v0))
+                if len(chain) == 0:
+                    i += 1
+                    continue
+                pts = dedupe_closed(np.vstack([pts[:i], chain, pts[i + 1 :]]).astype(float))
+                pts = pts.astype(np.int64)
+                changed = True
+                i += len(chain)
+            if not changed or len(pts) <= 3:
+                break
         return pts
+
+    def _object_pixels(self) -> np.ndarray:
+        """Refused pixels inside the initial polygon in regions of at least
+        ``MIN_OBJECT_PIXELS`` (isolated salt-and-pepper pixels are no object)."""
+        refused = (~self._passable & self._region).astype(np.uint8)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(refused, connectivity=8)
+        big = np.nonzero(stats[:, cv2.CC_STAT_AREA] >= MIN_OBJECT_PIXELS)[0]
+        return np.isin(labels, big[big > 0])
+
+    def _wrap_chain(self, pts: np.ndarray, i: int, objects: np.ndarray,
+                    origin: tuple[int, int]) -> np.ndarray:
+        """Background pixels (K, 2) along the hull of ``objects`` (a window at ``origin``
+        over the triangle of point ``i`` and its neighbours), from the predecessor's side
+        to the successor's; empty when point ``i`` is no convex corner of the polygon."""
+        a, p, b = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
+        turn = float((p[0] - a[0]) * (b[1] - p[1]) - (p[1] - a[1]) * (b[0] - p[0]))
+        vs, us = np.nonzero(objects)
+        if len(us) == 0 or turn * polygon_signed_area(pts.astype(float)) <= 0:
+            return np.zeros((0, 2), np.int64)
+        cloud = np.vstack([a, b, np.c_[us + origin[0], vs + origin[1]]]).astype(np.int32)
+        hull = cv2.convexHull(cloud.reshape(-1, 1, 2)).reshape(-1, 2).astype(np.int64)
+        n = len(hull)
+        ia = int(np.nonzero((hull == a).all(axis=1))[0][0])
+        ib = int(np.nonzero((hull == b).all(axis=1))[0][0])
+        forward = hull[[(ia + k) % n for k in range(1, (ib - ia) % n)]]
+        backward = hull[[(ia - k) % n for k in range(1, (ia - ib) % n)]]
+        normal = np.array([a[1] - b[1], b[0] - a[0]], dtype=float)
+        normal /= max(float(np.linalg.norm(normal)), 1e-12)
+        if np.dot(p - a, normal) < 0:
+            normal = -normal
+
+        def reach(chain: np.ndarray) -> float:
+            return float(((chain - a) @ normal).max()) if len(chain) else -np.inf
+
+        chain = forward if reach(forward) >= reach(backward) else backward
+        h, w = self._shape
+        out = []
+        for c in chain:  # each hull pixel: the first background pixel outwards
+            for t in np.arange(1.0, 8.0, 0.5):
+                q = np.rint(c + t * normal).astype(np.int64)
+                if 0 <= q[0] < w and 0 <= q[1] < h and self._passable[q[1], q[0]]:
+                    out.append(q)
+                    break
+        return np.array(out, dtype=np.int64).reshape(-1, 2)
 
     def result(self, refine: bool = True, min_area: float = 4.0) -> SnakeResult:
         """Package the current state as a :class:`SnakeResult`.
