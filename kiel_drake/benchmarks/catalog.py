@@ -48,6 +48,12 @@ def _recognition_rendered(*, seed: int = 0, trials: int = 1, log=print) -> list[
     return recognition_rendered.run(seed=seed)
 
 
+def _snake_rendered(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
+    from kiel_drake.benchmarks import snake_rendered
+
+    return snake_rendered.run(seed=seed, log=log)
+
+
 def _snake_synthetic(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     from kiel_drake.benchmarks import snake
 
@@ -71,6 +77,9 @@ _STAGES = (
               "overhead images", run=_recognition_rendered),
     Benchmark(name="recognition-synthetic", summary="the same on synthetic images (no Drake)",
               run=_recognition_synthetic),
+    Benchmark(name="snake", summary="snake rules vs scikit-image on Drake-rendered scenes (the "
+              "boundary behaviour's) and synthetic images", run=_snake_rendered,
+              requires=("skimage",)),
     Benchmark(name="snake-synthetic", summary="snake rules vs scikit-image on synthetic images",
               run=_snake_synthetic, requires=("skimage",)),
     Benchmark(name="rbf", summary="HME reconstruction and IK mixture (synthetic calibration)",

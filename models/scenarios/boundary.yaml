@@ -11,7 +11,7 @@ scenes:
   selection: {x: [0.48, 0.72], y: [-0.12, 0.12]}
   objects:
   - {name: arch, shape: arch, pose: [0.60, 0.0, 0.25]}
-# Three objects with gaps (half circle - nut 18 mm, half circle - triangle 22 mm): the
+# Three objects with gaps (half circle - nut and half circle - triangle 22 mm): the
 # length rule (§2.3.1) bridges them and gives the outer contour (their convex hull).
 - name: assembly
   rule: length

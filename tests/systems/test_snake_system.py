@@ -13,6 +13,7 @@ from kiel_drake.benchmarks.snake import arch_scene, draw_polygons
 from kiel_drake.systems.snake import Snake
 from kiel_drake.vision.metrics import mean_distance
 from kiel_drake.vision.snake import combined_snake, initial_points_border, polygon_length
+from kiel_drake.vision.snake import snake as snake_function
 
 
 @pytest.fixture(scope="module")
@@ -126,3 +127,74 @@ def test_bad_parameters(scene):
         Snake(pts, rule="length", spacing=5.0)
     with pytest.raises(ValueError, match="threshold"):
         Snake(pts, threshold=-3)
+
+
+def _run_diagram(diagram, context, until):
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    outputs = []
+    for t in np.linspace(0.1, until, 6):
+        simulator.AdvanceTo(t)
+        outputs.append(diagram.GetOutputPort("contour").Eval(context).copy())
+    return outputs
+
+
+def _snake_diagram(scene, **kwargs):
+    builder = DiagramBuilder()
+    source = builder.AddSystem(ConstantValueSource(AbstractValue.Make(scene.image)))
+    snake = builder.AddNamedSystem("snake", Snake(scene.initial_points, **kwargs))
+    builder.Connect(source.get_output_port(0), snake.get_input_port(0))
+    builder.ExportOutput(snake.GetOutputPort("contour"), "contour")
+    return builder.Build(), snake
+
+
+def test_state_lives_in_the_context(scene):
+    """Two fresh contexts, and one context reset with SetDefaultContext, give the same
+    contours update after update: nothing the updates change is kept in the system."""
+    diagram, _ = _snake_diagram(scene, rule="combined", iterations_per_update=60)
+    first = _run_diagram(diagram, diagram.CreateDefaultContext(), 1.2)
+    context = diagram.CreateDefaultContext()
+    second = _run_diagram(diagram, context, 1.2)
+    diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    third = _run_diagram(diagram, context, 1.2)
+    for a, b, c in zip(first, second, third, strict=True):
+        assert np.array_equal(a, b) and np.array_equal(a, c)
+    assert not np.array_equal(first[0], first[-1])  # it did move
+
+
+def test_set_start_changes_only_that_context(scene):
+    diagram, snake = _snake_diagram(scene, rule="combined", iterations_per_update=40)
+    default = diagram.CreateDefaultContext()
+    moved = diagram.CreateDefaultContext()
+    # a start 10 px further out, with the length rule
+    centre = scene.initial_points.mean(axis=0)
+    wider = centre + 1.1 * (scene.initial_points - centre)
+    snake_context = snake.GetMyMutableContextFromRoot(moved)
+    snake.set_start(snake_context, wider, "length")
+    assert snake.get_start(snake_context).rule == "length"
+    assert np.allclose(diagram.GetOutputPort("contour").Eval(moved), wider)
+    assert np.allclose(diagram.GetOutputPort("contour").Eval(default), scene.initial_points)
+    Simulator(diagram, moved).AdvanceTo(3.0)
+    state = snake.get_snake_state(snake_context)
+    assert state.result is not None and state.result.rule == "length"
+    assert np.array_equal(state.image, scene.image)  # the frame it worked on
+    reference = snake_function(scene.image, wider, rule="length")
+    assert np.allclose(diagram.GetOutputPort("contour").Eval(moved), reference.points)
+    diagram.SetDefaultContext(moved)  # back to the constructor's start
+    assert snake.get_start(snake_context).rule == "combined"
+    assert np.allclose(diagram.GetOutputPort("contour").Eval(moved), scene.initial_points)
+
+
+def test_set_start_checks_its_arguments(scene):
+    system = Snake(scene.initial_points, rule="combined", spacing=4.0)
+    context = system.CreateDefaultContext()
+    with pytest.raises(ValueError, match="rule"):
+        system.set_start(context, scene.initial_points, "kass")
+    with pytest.raises(ValueError, match="at least 3"):
+        system.set_start(context, scene.initial_points[:2])
+    # the combined rule's own parameters are left out for a single rule
+    system.set_start(context, scene.initial_points, "area")
+    system.get_input_port(0).FixValue(context, scene.image)
+    Simulator(system, context).AdvanceTo(0.25)
+    assert system.get_snake_state(context).stepper is not None

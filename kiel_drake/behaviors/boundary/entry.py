@@ -140,7 +140,8 @@ def prepare(out: Path, *, scenario: BoundaryScenario, seed: int = 0,
 
 
 class BoundaryTrials:
-    """The loop built once with one body per random shape; a random scene per trial."""
+    """The loop built once with one body per random shape; a random scene per trial (the
+    trial ends when the tool has gone round: the way home is not measured)."""
 
     def __init__(self, scenario: BoundaryScenario, knowledge: PlaneCalibration) -> None:
         self.scenario = scenario
@@ -148,7 +149,7 @@ class BoundaryTrials:
 
     def run_trial(self, seed: int) -> dict[str, Any]:
         scene = random_scene(self.scenario, seed)
-        result = self.loop.run(scene, seed=seed)
+        result = self.loop.run(scene, seed=seed, home=False)
         return {"seed": int(seed), "success": result.ok, "reason": result.reason,
                 **scene_parameters(scene, self.scenario), **result_row(result)}
 

@@ -4,8 +4,13 @@ One Diagram: overhead camera → GreyCamera (small grey-level fluctuations, or s
 pepper) → Snake (§2.3–2.4, started on the user's selection rectangle mapped into the image
 through the plane calibration) → BoundaryFollower (§2.5) → station. The objects are free
 bodies of a fixed pool (the objects of every scene that will be run); an episode puts its
-scene's objects at their poses in the Context and parks the others far below the table,
-out of view, so that scene after scene runs without rebuilding the diagram.
+scene's objects at their poses in the Context and leaves the others parked 5 m below the
+table (their default pose: they fall freely there, out of view, touching nothing), so that
+scene after scene runs without rebuilding the diagram.
+
+The grey camera's noise comes from its own generator (``GreyCamera(seed=0)``), which the
+Context does not reset (see ``systems/camera.py``): with ``camera.noise_std > 0`` a second
+episode in one loop sees another noise pattern than the same episode alone.
 
 Ground truth (the objects' placed outlines, the arm's measured joint angles) is read only
 to measure the result (:mod:`.measure`).
@@ -62,6 +67,7 @@ class BoundaryResult:
 
     scene: str
     rule: str
+    #: The trial's seed (it chose the random scene; it does not seed the camera noise).
     seed: int
     #: The snake found a boundary (a closed contour of at least 3 points).
     found: bool
@@ -184,9 +190,10 @@ class BoundaryLoop:
             self._follower.GetMyContextFromRoot(context))
 
     def run(self, scene: BoundaryScene, *, seed: int = 0, follow: bool = True,
-            start_time: float = 0.0) -> BoundaryResult:
+            home: bool = True, start_time: float = 0.0) -> BoundaryResult:
         """One episode of ``scene`` from a reset Context starting at ``start_time``: the
-        snake, then (``follow``) the arm round the boundary."""
+        snake, then (``follow``) the arm round the boundary and (``home``) back home; with
+        ``home=False`` the episode ends when the tool has gone round."""
         bodies = [self._pool_body(o) for o in scene.objects]
         context = self._simulator.get_mutable_context()
         self.diagram.SetDefaultContext(context)
@@ -218,7 +225,8 @@ class BoundaryLoop:
         followed = False
         tips = np.zeros((0, 3))
         if follow and status.phase == "follow":
-            self._simulator.AdvanceTo(status.t0 + status.duration + 0.1)
+            end = status.t0 + status.duration if home else status.end_follow
+            self._simulator.AdvanceTo(end + 0.1)
             log = self._logger.GetLog(self._logger.GetMyContextFromRoot(context))
             times, states = log.sample_times(), log.data().T
             during = (times >= status.start_follow) & (times <= status.end_follow)
