@@ -133,23 +133,34 @@ def test_a_trial_follows_the_boundary(quiet, calibration):
     assert ok and summary["success_rate"] == 1.0
 
 
+def test_the_example_scenes(calibration):
+    """The scenes of examples/boundary_bracket.yaml (an L bracket, a disc and a bar given
+    by its vertices): the snake finds both boundaries."""
+    example = _small(load_boundary_scenario(EXAMPLE))
+    bracket, pair = run_scenes(example, calibration, follow=False, log=lambda _: None)
+    assert bracket.rule == "combined" and pair.rule == "length"
+    assert bracket.snake_mean_px <= 1.0 and bracket.snake_hausdorff_px <= 4.0
+    assert pair.found and pair.snake_mean_px <= 1.5
+
+
 def test_run_entry_writes_figures_and_values(tmp_path, quiet):
-    """`run` on the example file's bracket alone (snake and path) through the registry."""
-    example = _small(load_boundary_scenario(EXAMPLE, ["follower.speed=0.08",
-                                                      "camera.noise_std=0.0"]))
-    outcome = run(tmp_path, scenario=example, scene="bracket", log=lambda _: None)
+    """`run` through the registry's entry on a scenario of one scene: the snake, the arm
+    round the boundary and home, the figures and the values its targets judge."""
+    scenario = copy.deepcopy(quiet)
+    scenario.scenes = [_nut(0.62, -0.04, 0.9)]
+    scenario.follower.speed = 0.08
+    outcome = run(tmp_path, scenario=scenario, log=lambda _: None)
     measurements, ok = BEHAVIOUR.judge(outcome.values)
     assert ok, [m.row() for m in measurements if m.ok is False]
     assert outcome.values["scenes"] == 1 and "combined_snake_mean_px" in outcome.values
     assert "length_snake_mean_px" not in outcome.values  # no length-rule scene was run
     names = [f.name for f in outcome.figures]
-    assert names == ["bracket_snake_every10.png", "bracket_snake_final.png", "bracket_path.png"]
+    assert names == ["nut_snake_every10.png", "nut_snake_final.png", "nut_path.png"]
     assert all(f.stat().st_size > 1000 for f in outcome.figures)
-    snapshots = sorted((tmp_path / "bracket_snake").glob("*.png"))
-    assert len(snapshots) >= 5
+    assert len(sorted((tmp_path / "nut_snake").glob("*.png"))) >= 3
     (result,) = outcome.results
-    assert result.followed and len(result.tip_path) > 100
-    assert set(result.final_poses) == {"bracket_l_bracket"}
-    assert [r["scene"] for r in outcome.tables["per scene"]] == ["bracket"]
+    assert result.followed and len(result.tip_path) > 50
+    assert set(result.final_poses) == {"nut_screw_nut"}
+    assert [r["scene"] for r in outcome.tables["per scene"]] == ["nut"]
     with pytest.raises(ValueError, match="no such scene"):
-        run(tmp_path, scenario=example, scene="nothing")
+        run(tmp_path, scenario=scenario, scene="nothing")
