@@ -155,7 +155,7 @@ def test_run_entry_writes_figures_and_values(tmp_path, quiet):
     assert outcome.values["scenes"] == 1 and "combined_snake_mean_px" in outcome.values
     assert "length_snake_mean_px" not in outcome.values  # no length-rule scene was run
     names = [f.name for f in outcome.figures]
-    assert names == ["nut_snake_every10.png", "nut_snake_final.png", "nut_path.png"]
+    assert names == ["nut_snake_steps.png", "nut_snake_final.png", "nut_path.png"]
     assert all(f.stat().st_size > 1000 for f in outcome.figures)
     assert len(sorted((tmp_path / "nut_snake").glob("*.png"))) >= 3
     (result,) = outcome.results

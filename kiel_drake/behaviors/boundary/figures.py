@@ -70,9 +70,13 @@ def draw_contours(image: np.ndarray, contours: list[np.ndarray],
 
 
 def snapshot_sheet(image: np.ndarray, frames: list[tuple[int, np.ndarray]],
-                   columns: int = 6, scale: float = 1.5) -> np.ndarray:
+                   columns: int = 6, scale: float = 1.0, max_tiles: int = 12) -> np.ndarray:
     """The snapshots side by side (cropped round the initial polygon, labelled with their
-    iteration), as one BGR image."""
+    iteration), as one BGR image; at most ``max_tiles`` of them, evenly spread from the
+    first to the last."""
+    if len(frames) > max_tiles:
+        picks = np.unique(np.linspace(0, len(frames) - 1, max_tiles).round().astype(int))
+        frames = [frames[k] for k in picks]
     corners = np.vstack([f[1] for f in frames[:1]])
     h, w = image.shape[:2]
     u0, v0 = np.maximum(np.floor(corners.min(axis=0)) - 6, 0).astype(int)
@@ -129,8 +133,8 @@ def path_figure(result: BoundaryResult) -> Figure:
 def write_episode_figures(out: Path, result: BoundaryResult, *, threshold: float = 20.0,
                           max_hits: int = 25) -> list[Path]:
     """Write the figures of one episode under ``out``; returns the page's figures in
-    order (the sheet of snapshots, the final contour, the path). Every single snapshot is
-    written to ``out/<scene>_snake/`` as well."""
+    order (a sheet of snapshots, the final contour, the path). Every snapshot (every 10
+    iterations, Fig. 9/10) is written to ``out/<scene>_snake/`` as well."""
     out = Path(out)
     frames = snake_snapshots(result.image, result.initial_points, result.rule,
                              threshold=threshold, max_hits=max_hits)
@@ -138,7 +142,7 @@ def write_episode_figures(out: Path, result: BoundaryResult, *, threshold: float
         write_png(out / f"{result.scene}_snake" / f"{k:02d}_it{iteration}.png",
                   draw_contours(result.image, [points]))
     return [
-        write_png(out / f"{result.scene}_snake_every10.png",
+        write_png(out / f"{result.scene}_snake_steps.png",
                   snapshot_sheet(result.image, frames)),
         write_png(out / f"{result.scene}_snake_final.png",
                   draw_contours(result.image, [result.contour], result.truth_px)),
