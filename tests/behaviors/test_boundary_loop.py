@@ -104,8 +104,6 @@ def test_one_loop_runs_scene_after_scene_from_a_reset_context(quiet, calibration
     assert alone.found and alone.rule == "length"
 
 
-@pytest.mark.xfail(strict=True, reason="GreyCamera keeps its noise generator in the system "
-                   "(systems/camera.py), not in the Context: a second episode sees other noise")
 def test_noise_is_reset_with_the_context(scenario, calibration):
     scene = _nut()
     loop = BoundaryLoop(scenario, calibration, scene.objects)
