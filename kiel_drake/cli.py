@@ -127,7 +127,16 @@ def _chosen_options(args, behaviour, command: str) -> dict[str, Any]:
 def _load_scenario(behaviour, args):
     scenario = getattr(args, "scenario", None)
     overrides = getattr(args, "set", None) or []
-    return behaviour.load_scenario(Path(scenario) if scenario else None, overrides)
+    loaded = behaviour.load_scenario(Path(scenario) if scenario else None, overrides)
+    if getattr(args, "faults", None):
+        from kiel_drake.robot.faults_config import with_faults
+
+        try:
+            loaded = with_faults(loaded, args.faults)
+        except ValueError as err:
+            raise CommandError(f"{err} (behaviour '{behaviour.name}')"
+                               if "no camera_faults" in str(err) else str(err)) from None
+    return loaded
 
 
 # --------------------------------------------------------------------------- commands
@@ -392,6 +401,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="override one scenario field, e.g. --set station.time_step=0.001")
         p.add_argument("--out", default="kiel_out", help="output folder (default ./kiel_out)")
         p.add_argument("--meshcat", action="store_true", help="show the episode in Meshcat")
+        p.add_argument("--faults", default=None, metavar="SPEC",
+                       help="camera faults, e.g. drop=0.05,freeze=0.02,saltpepper=0.03,"
+                       "brightness=-0.25,noise=8 (seeded; also the scenario's camera_faults)")
         _add_behaviour_options(p, command)
     run.add_argument("--seed", type=_seed, default=0, help="random seed of the scene")
     evaluate.add_argument("--seed", type=_seed, default=100, help="first seed (default 100)")

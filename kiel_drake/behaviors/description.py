@@ -251,7 +251,9 @@ class TrialRunner(Protocol):
         """Reset the Context, set up the scene of ``seed``, run one trial and return its
         row: flat scalars with at least ``seed``, ``success`` (bool, from ground truth),
         ``reason`` (why it failed, ``""`` if it did not) and ``wall_s`` (seconds spent in
-        ``Simulator.AdvanceTo``: the evaluation's own overhead is measured against it)."""
+        ``Simulator.AdvanceTo``: the evaluation's own overhead is measured against it).
+        ``declared_success`` (what the behaviour itself said: its own checks, from its
+        cameras) is checked against ``success`` when present."""
         ...
 
 

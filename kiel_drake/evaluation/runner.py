@@ -20,7 +20,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from kiel_drake.behaviors.description import Behaviour, Measurement
+from kiel_drake.behaviors.description import Behaviour, Measurement, Metric, Target
+from kiel_drake.behaviors.description import measurements as measurements_of
 from kiel_drake.evaluation.results import ResultsFile
 from kiel_drake.evaluation.shipping import ship
 from kiel_drake.evaluation.summary import (
@@ -33,6 +34,14 @@ __all__ = ["EvaluationResult", "evaluate", "TIMING_COLUMNS"]
 
 #: Columns that differ between runs of the same trial (timing, where it ran).
 TIMING_COLUMNS = ("wall_s", "trial_s", "worker", "retried")
+#: A behaviour reports ``declared_success`` (what it said of itself) beside ``success``
+#: (ground truth); neither may contradict the other.
+HONESTY_METRICS = (
+    Metric(key="false_successes", label="trials the behaviour called a success, ground truth "
+           "a failure", target=Target(op="==", bound=0)),
+    Metric(key="false_failures", label="trials the behaviour called a failure, ground truth "
+           "a success", target=Target(op="==", bound=0)),
+)
 
 
 @dataclass(kw_only=True)
@@ -131,6 +140,15 @@ def evaluate(behaviour: Behaviour, *, scenario: Any, out: Path, seeds: Sequence[
     summary = {**success_summary(rows_by_seed), **spec.summarise(rows_by_seed)}
     measurements, ok = behaviour.judge_summary(
         {k: v for k, v in summary.items() if k in {m.key for m in spec.summary_metrics}})
+    judged = [r for r in rows_by_seed if "declared_success" in r]
+    if judged:  # what the behaviour said about itself, checked against ground truth
+        summary["false_successes"] = sum(bool(r["declared_success"]) and not r["success"]
+                                         for r in judged)
+        summary["false_failures"] = sum(not r["declared_success"] and bool(r["success"])
+                                        for r in judged)
+        honesty = measurements_of(HONESTY_METRICS, summary)
+        measurements += honesty
+        ok = ok and all(m.ok is not False for m in honesty)
     figures = write_summary_figures(rows_by_seed, out, title=f"evaluate {behaviour.name}",
                                     error_columns=spec.error_columns,
                                     scene_columns=spec.scene_columns)

@@ -42,12 +42,18 @@ class Runner:
             os._exit(3)
         rng = np.random.default_rng(seed)
         error = float(rng.uniform(0, 3)) * self.knowledge["scale"]
-        return {"success": error < 2.0, "reason": "" if error < 2.0 else "too far",
-                "error_mm": error, "offset": float(rng.uniform(-1, 1)), "wall_s": 0.001}
+        row = {"success": error < 2.0, "reason": "" if error < 2.0 else "too far",
+               "error_mm": error, "offset": float(rng.uniform(-1, 1)), "wall_s": 0.001}
+        if "declare_below" in self.knowledge:  # what the behaviour says of itself
+            row["declared_success"] = error < self.knowledge["declare_below"]
+        return row
 
 
 def prepare(out, *, scenario, seed, log, **options) -> dict:
-    return {"scale": float(options.get("scale", 1.0))}
+    knowledge = {"scale": float(options.get("scale", 1.0))}
+    if "declare_below" in options:
+        knowledge["declare_below"] = float(options["declare_below"])
+    return knowledge
 
 
 def make_runner(scenario, knowledge, **options) -> Runner:

@@ -96,3 +96,14 @@ def test_wilson_interval_bounds():
     assert 0.76 < low < 0.77 and 0.99 < high <= 1.0
     with pytest.raises(ValueError):
         wilson_interval(5, 4)
+
+
+def test_declared_success_is_checked_against_ground_truth(tmp_path):
+    honest = _run(tmp_path / "a", list(range(30)), options={"declare_below": 2.0})
+    assert honest.summary["false_successes"] == 0 and honest.summary["false_failures"] == 0
+    boastful = _run(tmp_path / "b", list(range(30)), options={"declare_below": 2.6})
+    wrong = [r for r in boastful.rows if r["declared_success"] and not r["success"]]
+    assert wrong and boastful.summary["false_successes"] == len(wrong)
+    assert not boastful.ok
+    failed = [m for m in boastful.measurements if m.ok is False]
+    assert [m.metric.key for m in failed] == ["false_successes"]
