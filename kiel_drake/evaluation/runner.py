@@ -146,7 +146,8 @@ def evaluate(behaviour: Behaviour, *, scenario: Any, out: Path, seeds: Sequence[
                                          for r in judged)
         summary["false_failures"] = sum(not r["declared_success"] and bool(r["success"])
                                         for r in judged)
-        honesty = measurements_of(HONESTY_METRICS, summary)
+        honesty = measurements_of(HONESTY_METRICS,
+                                  {m.key: summary[m.key] for m in HONESTY_METRICS})
         measurements += honesty
         ok = ok and all(m.ok is not False for m in honesty)
     figures = write_summary_figures(rows_by_seed, out, title=f"evaluate {behaviour.name}",
