@@ -15,7 +15,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -341,21 +340,9 @@ if (Path(__file__).parent / "behaviors" / "fridge.py").is_file():
 
 # --------------------------------------------------------------------------- bench
 def bench_sim(args) -> int:
-    from kiel_drake.behaviors.pick_place import run_pick_place as episode
+    from kiel_drake.benchmarks import sim
 
-    rows = []
-    for k in range(args.trials):
-        start = time.perf_counter()
-        result = episode(seed=args.seed + k, scenario=_scenario(args))
-        rows.append({
-            "seed": args.seed + k,
-            "camera": "512x512 @ 10 Hz",
-            "sim_s": result.sim_time,
-            "wall_s": result.wall_time,
-            "realtime_factor": result.realtime_factor,
-            "build_and_run_s": time.perf_counter() - start,
-        })
-    print_table(rows, title="bench sim: pick-place episode, real-time factor (target >= 1.0)")
+    sim.print_rows(*sim.run(seed=args.seed, knowledge=args.knowledge))
     return 0
 
 
@@ -380,7 +367,8 @@ def bench_snake(args) -> int:
 
 
 BENCHES: dict[str, tuple[str, Callable]] = {
-    "sim": ("real-time factor of the pick-place episode with a 512x512 camera", bench_sim),
+    "sim": ("real-time factor of every behaviour's closed loop, where the time goes",
+            bench_sim),
     "snake": ("snake rules vs scikit-image on rendered and synthetic images", bench_snake),
 }
 for _name, _module, _text in (
@@ -451,6 +439,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--trials", type=int, default=1)
     bench.add_argument("--scenario", default=None, help="scenario YAML file")
+    bench.add_argument("--knowledge", default="kiel_out/bench_sim_knowledge",
+                       help="bench sim: folder of learned knowledge (learned once if absent)")
     return parser
 
 

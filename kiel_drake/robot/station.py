@@ -23,6 +23,11 @@ The desired velocities come from a ``StateInterpolatorWithDiscreteDerivative``.
 ``rx90.position`` (6): desired joint angles. ``gripper.position`` (1): desired opening (m,
 0–0.08). ``rx90.state`` (12): measured q, v. ``gripper.state`` (2): measured opening and its
 rate. ``body_poses`` is for measuring results only and is never wired into a control loop.
+
+Cameras: one ``RgbdSensor`` (colour only) per ``CameraConfig``, built as ``ApplyCameraConfig``
+builds it but without its LCM image publisher, which rendered every camera at its ``fps``
+whether any system looked or not. ``<camera>.rgba`` is rendered when it is evaluated: the
+vision systems evaluate it at their own period (0.1 s, the scenarios' 10 Hz ``fps``).
 """
 
 
@@ -35,14 +40,16 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
+    MakeRenderEngineVtk,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     ProximityProperties,
+    RenderEngineVtkParams,
     Role,
 )
-from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import (
+    GetScopedFrameByName,
     ModelDirective,
     ModelDirectives,
     Parser,
@@ -57,7 +64,7 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
-from pydrake.systems.sensors import ApplyCameraConfig, CameraConfig
+from pydrake.systems.sensors import CameraConfig, RgbdSensor
 
 from kiel_drake.robot.objects import FlatObjectSpec
 from kiel_drake.robot.package import add_package, models_dir
@@ -280,6 +287,51 @@ class GravityCompensation(LeafSystem):
         output.SetFromVector([self._tau(context)[6:].sum()])
 
 
+def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
+                config: CameraConfig) -> RgbdSensor:
+    """An RgbdSensor (colour only) as ``ApplyCameraConfig`` builds it, without its LCM
+    image publisher.
+
+    ``ApplyCameraConfig`` always adds a publisher that renders and sends every image at the
+    camera's ``fps``, whether anything reads it or not; that cost more wall time than the
+    physics in the camera scenes. Here the image is rendered when a system evaluates the
+    ``<camera>.rgba`` port: the vision systems do so at their own period (10 Hz, the
+    camera's ``fps``), so every rendered image is one a vision system looks at.
+    """
+    config = copy.deepcopy(config)
+    config.depth = False
+    config.label = False
+    _validate_camera(config)
+    renderer = config.renderer_class
+    if not scene_graph.HasRenderer(config.renderer_name):
+        params = renderer if isinstance(renderer, RenderEngineVtkParams) else \
+            RenderEngineVtkParams()
+        params = copy.deepcopy(params)
+        params.default_clear_color = np.asarray(config.background.rgba)[:3]
+        scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(params))
+    color, depth = config.MakeCameras()
+    base = (GetScopedFrameByName(plant, config.X_PB.base_frame) if config.X_PB.base_frame
+            else plant.world_frame())
+    X_BS = base.GetFixedPoseInBodyFrame() @ config.X_PB.GetDeterministicValue()
+    parent = plant.GetBodyFrameIdOrThrow(base.body().index())
+    sensor = builder.AddNamedSystem(f"rgbd_sensor_{config.name}",
+                                    RgbdSensor(parent, X_BS, color, depth))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    return sensor
+
+
+def _validate_camera(config: CameraConfig) -> None:
+    renderer = config.renderer_class
+    if not (isinstance(renderer, RenderEngineVtkParams) or renderer in ("", "RenderEngineVtk")):
+        raise ScenarioError(f"only the VTK renderer is supported, got {renderer!r}")
+    if config.width <= 0 or config.height <= 0:
+        raise ScenarioError(f"image size must be positive, got {config.width}x{config.height}")
+    if not config.fps > 0:
+        raise ScenarioError(f"fps must be positive, got {config.fps}")
+    if not 0 < config.clipping_near < config.clipping_far:
+        raise ScenarioError("clipping planes must satisfy 0 < near < far")
+
+
 def build_station(
     scenario: Scenario, *, meshcat=None, name: str = "station"
 ) -> Diagram:
@@ -352,19 +404,13 @@ def build_station(
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
 
-    # Cameras. Image messages go to an in-memory LCM so nothing leaves this process.
-    lcm = DrakeLcm("memq://")
+    # Cameras: an RgbdSensor each, rendering when a vision system evaluates its image.
     for config in scenario.cameras:
-        config = copy.deepcopy(config)
-        config.depth = False
-        config.label = False
         try:
-            ApplyCameraConfig(config=config, builder=builder, plant=plant,
-                              scene_graph=scene_graph, lcm=lcm)
+            sensor = _add_camera(builder, plant, scene_graph, config)
         except Exception as err:
             raise ScenarioError(f"camera '{config.name}': {str(err).splitlines()[0]}") from None
-        sensor = builder.GetSubsystemByName(f"rgbd_sensor_{config.name}")
-        builder.ExportOutput(sensor.GetOutputPort("color_image"), f"{config.name}.rgba")
+        builder.ExportOutput(sensor.color_image_output_port(), f"{config.name}.rgba")
 
     if meshcat is not None:
         # 20 Hz is plenty to watch, and keeps a recorded episode's page small.
