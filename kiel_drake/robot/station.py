@@ -16,8 +16,9 @@ Joint-level control: the plant is discrete (SAP), and every arm and finger actua
 PD gains (``PdControllerGains``), so the plant integrates the PD law implicitly. That stays
 stable with stiff gains at a 2 ms step, which an explicit InverseDynamicsController would not
 without a smaller step and a slower simulation. A gravity-compensation feed-forward
-(``InverseDynamics`` in ``kGravityCompensation`` mode on a plant of arm and gripper alone) is
-added to the actuation, so position errors under the arm's own 110 kg stay sub-millimetre.
+(Drake's ``InverseDynamics`` in ``kGravityCompensation`` mode on the station's plant, in C++:
+the free scene objects do not load the arm's joints) is added to the actuation, so position
+errors under the arm's own 110 kg stay sub-millimetre.
 The desired velocities come from a ``StateInterpolatorWithDiscreteDerivative``.
 
 ``rx90.position`` (6): desired joint angles. ``gripper.position`` (1): desired opening (m,
@@ -62,8 +63,13 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import PdControllerGains
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    MatrixGain,
+    StateInterpolatorWithDiscreteDerivative,
+)
 from pydrake.systems.sensors import CameraConfig, RgbdSensor
 
 from kiel_drake.robot.objects import FlatObjectSpec
@@ -230,61 +236,22 @@ def _apply_gains(plant: MultibodyPlant, instance, gains) -> None:
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
 
 
-def _make_control_plant(time_step: float) -> MultibodyPlant:
-    """Arm and gripper alone, for the gravity-compensation feed-forward."""
-    plant = MultibodyPlant(time_step)
-    parser = Parser(plant)
-    add_package(parser)
-    ProcessModelDirectives(
-        ModelDirectives(
-            directives=yaml_load_typed(
-                schema=ModelDirectives,
-                filename=str(models_dir() / "scenes" / "rx90_with_gripper.dmd.yaml"),
-            ).directives
-        ),
-        plant,
-        parser,
-    )
-    plant.Finalize()
-    return plant
-
-
-
-class GravityCompensation(LeafSystem):
-    """Generalized forces cancelling gravity on the arm and gripper (no scene objects).
-
-    ::
-
-                          ┌─────────────────────┐
-        rx90.state ──────→│ GravityCompensation │──→ rx90.torque
-        gripper.state ───→│                     │──→ gripper.force
-                          └─────────────────────┘
-
-    Holds its own plant of arm and gripper (Drake's ``InverseDynamics`` would need that plant
-    to outlive it, which a Python-built diagram cannot promise).
-    """
-
-    def __init__(self, control_plant: MultibodyPlant):
-        super().__init__()
-        self._plant = control_plant
-        self._context = control_plant.CreateDefaultContext()
-        self.DeclareVectorInputPort("rx90.state", 12)
-        self.DeclareVectorInputPort("gripper.state", 4)
-        self.DeclareVectorOutputPort("rx90.torque", 6, self._calc_arm)
-        self.DeclareVectorOutputPort("gripper.force", 1, self._calc_fingers)
-
-    def _tau(self, context) -> np.ndarray:
-        arm = self.get_input_port(0).Eval(context)
-        fingers = self.get_input_port(1).Eval(context)
-        self._plant.SetPositions(self._context, np.concatenate([arm[:6], fingers[:2]]))
-        return -self._plant.CalcGravityGeneralizedForces(self._context)
-
-    def _calc_arm(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._tau(context)[:6])
-
-    def _calc_fingers(self, context, output: BasicVector) -> None:
-        # One drive moves both fingers (mimic joint): it carries both fingers' loads.
-        output.SetFromVector([self._tau(context)[6:].sum()])
+def _gravity_selection(plant: MultibodyPlant, rx90, gripper) -> np.ndarray:
+    """(7, nv) matrix taking the plant's generalized forces to the arm's six actuators and
+    the finger drive; one drive moves both fingers (mimic joint), so it carries both."""
+    rows = np.zeros((7, plant.num_velocities()))
+    arm = [plant.get_joint(j) for j in plant.GetJointIndices(rx90)
+           if plant.get_joint(j).num_velocities() == 1]
+    fingers = [plant.get_joint(j) for j in plant.GetJointIndices(gripper)
+               if plant.get_joint(j).num_velocities() == 1]
+    if len(arm) != 6 or len(fingers) != 2:
+        raise ScenarioError(f"expected 6 arm and 2 finger joints, got {len(arm)} and "
+                            f"{len(fingers)}")
+    for k, joint in enumerate(arm):
+        rows[k, joint.velocity_start()] = 1.0
+    for joint in fingers:
+        rows[6, joint.velocity_start()] = 1.0
+    return rows
 
 
 def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
@@ -382,16 +349,19 @@ def build_station(
     builder.Connect(finger_interp.get_output_port(), plant.get_desired_state_input_port(gripper))
     builder.ExportInput(opening_to_fingers.get_input_port(), "gripper.position")
 
-    # Gravity compensation feed-forward on a plant of arm + gripper alone.
+    # Gravity-compensation feed-forward: Drake's InverseDynamics on the station's own plant
+    # (the free scene objects do not load the arm's joints), selected for the actuators.
     gravity = builder.AddNamedSystem(
-        "gravity_compensation", GravityCompensation(_make_control_plant(scenario.time_step))
-    )
-    builder.Connect(plant.get_state_output_port(rx90), gravity.GetInputPort("rx90.state"))
-    builder.Connect(plant.get_state_output_port(gripper), gravity.GetInputPort("gripper.state"))
-    builder.Connect(gravity.GetOutputPort("rx90.torque"), plant.get_actuation_input_port(rx90))
-    builder.Connect(
-        gravity.GetOutputPort("gripper.force"), plant.get_actuation_input_port(gripper)
-    )
+        "gravity_compensation",
+        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    to_actuators = builder.AddNamedSystem(
+        "gravity_to_actuators", MatrixGain(_gravity_selection(plant, rx90, gripper)))
+    builder.Connect(gravity.get_output_port_generalized_force(), to_actuators.get_input_port())
+    split = builder.AddNamedSystem("gravity_split", Demultiplexer([6, 1]))
+    builder.Connect(to_actuators.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(0), plant.get_actuation_input_port(rx90))
+    builder.Connect(split.get_output_port(1), plant.get_actuation_input_port(gripper))
 
     # Measured state.
     builder.ExportOutput(plant.get_state_output_port(rx90), "rx90.state")
