@@ -298,8 +298,11 @@ class TaskSequencer(LeafSystem):
         self.DeclareAbstractInputPort("grasp_record", AbstractValue.Make(GraspRecord()))
         self._status = self.DeclareAbstractState(AbstractValue.Make(SequencerStatus()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
-        self.DeclareVectorOutputPort("rx90.position", 6, self._calc_q)
-        self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper)
+        # The commands depend on the clock and the status only: computed once per plant step,
+        # not again when the plant's state changes within the step.
+        tickets = {self.time_ticket(), self.abstract_state_ticket(self._status)}
+        self.DeclareVectorOutputPort("rx90.position", 6, self._calc_q, tickets)
+        self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper, tickets)
         self.DeclareStateOutputPort("status", self._status)
 
     def _status_of(self, context) -> SequencerStatus:

@@ -84,8 +84,10 @@ class BoundaryFollower(LeafSystem):
         self.DeclareVectorInputPort("converged", 1)
         self._status = self.DeclareAbstractState(AbstractValue.Make(FollowerStatus()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
-        self.DeclareVectorOutputPort("rx90.position", 6, self._calc_q)
-        self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper)
+        # The commands depend on the clock and the status only: computed once per plant step.
+        tickets = {self.time_ticket(), self.abstract_state_ticket(self._status)}
+        self.DeclareVectorOutputPort("rx90.position", 6, self._calc_q, tickets)
+        self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper, tickets)
         self.DeclareStateOutputPort("status", self._status)
 
     def plan(self, contour_px: np.ndarray) -> tuple[MotionPlan, np.ndarray]:

@@ -132,15 +132,20 @@ class ObstacleDetector(LeafSystem):
         if np.max(np.abs(x[6:])) > self._rest:
             return
         obs: ObstacleObservation = context.get_abstract_state(self._obs).get_value()
-        image = self.get_input_port(0).Eval(context)
         X_WC = self._camera_pose(np.asarray(x[:6]))
-        new = ObstacleObservation(obs.points, obs.n_pairs, obs.corners, obs.camera_points,
-                                  image.copy(), X_WC, obs.first_near, obs.first_corners)
+        backed_off = False
         if obs.key_pose is not None:
             d = obs.key_pose.inverse().multiply(X_WC.translation())  # in the key camera frame
             angle = (obs.key_pose.rotation().inverse() @ X_WC.rotation()).ToAngleAxis().angle()
-            if np.hypot(d[0], d[1]) < self._tol and abs(-d[2] - self._step) < self._tol and (
-                    angle < 0.01):
+            backed_off = bool(np.hypot(d[0], d[1]) < self._tol
+                              and abs(-d[2] - self._step) < self._tol and angle < 0.01)
+            if not backed_off and np.linalg.norm(d) < 1e-3:
+                return  # the same pose: keep the older key image (and render no new one)
+        image = self.get_input_port(0).Eval(context)
+        new = ObstacleObservation(obs.points, obs.n_pairs, obs.corners, obs.camera_points,
+                                  image.copy(), X_WC, obs.first_near, obs.first_corners)
+        if obs.key_pose is not None:
+            if backed_off:
                 corners, cam, world = detect_obstacles(obs.key_image, image, self._hme, X_WC,
                                                        susan_t=self._susan_t)
                 new.points = np.vstack([obs.points, world])
@@ -148,8 +153,6 @@ class ObstacleDetector(LeafSystem):
                 new.corners, new.camera_points = corners, cam
                 if obs.first_near is None:
                     new.first_near, new.first_corners = obs.key_image, corners
-            elif np.linalg.norm(d) < 1e-3:
-                return  # the same pose: keep the older key image
         state.get_mutable_abstract_state(self._obs).set_value(new)
 
 
@@ -172,7 +175,10 @@ class RBFInverseKinematics(LeafSystem):
             raise TypeError("ik must be a trained IKMixture")
         self._ik = ik
         self.DeclareVectorInputPort("hand_position", 3)
-        self.DeclareVectorOutputPort("rx90.position", ik.n_joints, self._calc)
+        # A function of the input alone: recomputed when the commanded hand position changes
+        # (the navigator's period), not at every plant step.
+        self.DeclareVectorOutputPort("rx90.position", ik.n_joints, self._calc,
+                                     {self.all_input_ports_ticket()})
 
     def _calc(self, context, output: BasicVector) -> None:
         p = np.asarray(self.get_input_port(0).Eval(context), dtype=float)

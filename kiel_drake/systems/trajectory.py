@@ -297,7 +297,9 @@ class ArmCommander(LeafSystem):
         self.DeclareAbstractInputPort("tcp_pose", AbstractValue.Make(RigidTransform()))
         self._state = self.DeclareAbstractState(AbstractValue.Make(_CommanderState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
-        self.DeclareVectorOutputPort("rx90.position", 6, self._calc)
+        # The command depends on the clock and the state only: computed once per plant step.
+        self.DeclareVectorOutputPort("rx90.position", 6, self._calc,
+                                     {self.time_ticket(), self.abstract_state_ticket(self._state)})
 
     def _plan_q(self, t: float) -> np.ndarray:
         t = min(max(t, self._traj.start_time()), self._traj.end_time())
