@@ -305,7 +305,8 @@ def build_station(
     """Build the station Diagram described by ``scenario`` (ports: see the module docstring)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap"),
+        MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
+                             use_sampled_output_ports=False),
         builder,
     )
     plant.set_name("plant")
