@@ -20,10 +20,14 @@ not in the rows.
 
 Each loop runs once under :mod:`cProfile`. The profile is split into
 
-* ``sim_wall_s``: time inside ``Simulator.AdvanceTo``/``Initialize`` (the real-time factor
-  is simulated seconds over this);
+* ``wall_s``: time inside ``Simulator.AdvanceTo``/``Initialize`` (``rtf``, the real-time
+  factor, is simulated seconds over this); ``cpu_rtf`` is simulated seconds over the
+  process's CPU time for the whole call (building included; the renderer's threads count
+  too), a figure that other programs on a shared machine disturb less;
 * ``render_s``: the RGBA camera images evaluated by the cameras' GreyCamera (the VTK
-  render happens in that evaluation); ``frames`` counts them;
+  render happens in that evaluation); ``frames`` counts them. The station renders only
+  when a system evaluates an image (:func:`kiel_drake.robot.station.build_station` has no
+  LCM image publisher); a render requested from C++ alone would be counted in physics;
 * ``vision_s``: the image processing called from the LeafSystems (:mod:`kiel_drake.vision`,
   :mod:`kiel_drake.learning`, OpenCV calls made by :mod:`kiel_drake.systems`), renders
   excluded;
@@ -314,13 +318,13 @@ def run(scenes: list[str] | None = None, *, seed: int = 0,
         loop = factory(folder, seed, log)
         prepare_s = time.perf_counter() - t0
         profiler = cProfile.Profile()
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         profiler.enable()
         try:
             result = loop()
         finally:
             profiler.disable()
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         parts = profile_breakdown(pstats.Stats(profiler))
         wall = parts["sim_wall_s"]
         rows.append({
@@ -328,16 +332,17 @@ def run(scenes: list[str] | None = None, *, seed: int = 0,
             "sim_s": result.sim_time,
             "wall_s": wall,
             "rtf": result.sim_time / wall if wall > 0 else float("inf"),
+            "cpu_rtf": result.sim_time / cpu if cpu > 0 else float("inf"),
             "physics_s": parts["physics_s"],
             "render_s": parts["render_s"],
             "frames": parts["frames"],
             "vision_s": parts["vision_s"],
             "python_s": parts["python_s"],
-            "build_s": total - wall,
             "figures": result.figures,
         })
         log(f"{name} ({description}; knowledge {prepare_s:.0f} s): "
-            f"{result.sim_time:.1f} s simulated in {wall:.1f} s, {result.figures}")
+            f"{result.sim_time:.1f} s simulated in {wall:.1f} s (building and measuring "
+            f"{total - wall:.1f} s), {result.figures}")
         for callback, calls, seconds in parts["callbacks"][:4]:
             top_rows.append({"scene": name, "python callback": callback, "calls": calls,
                              "s": seconds})
