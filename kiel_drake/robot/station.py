@@ -14,11 +14,15 @@ step and the flat scene objects. :func:`build_station` turns it into one Diagram
 
 Joint-level control: the plant is discrete (SAP), and every arm and finger actuator carries
 PD gains (``PdControllerGains``), so the plant integrates the PD law implicitly. That stays
-stable with stiff gains at a 2 ms step, which an explicit InverseDynamicsController would not
-without a smaller step and a slower simulation. A gravity-compensation feed-forward
-(Drake's ``InverseDynamics`` in ``kGravityCompensation`` mode on the station's plant, in C++:
-the free scene objects do not load the arm's joints) is added to the actuation, so position
-errors under the arm's own 110 kg stay sub-millimetre.
+stable with stiff gains at 2 ms (the table scenario) and 4 ms (spanner, refrigerator), which
+an explicit InverseDynamicsController would not without a smaller step and a slower
+simulation. A block carried in the fingers creeps in the grasp by about twice as much at 4 ms
+(0.15 against 0.07 mm over a pick and place), which the table's calibration by robot
+placements feels; the spanner and refrigerator figures at 4 ms are within a few hundredths
+of a millimetre of those at 2 ms (the scenario files list them).
+A gravity-compensation feed-forward (Drake's ``InverseDynamics`` in ``kGravityCompensation``
+mode on the station's plant, in C++: the free scene objects do not load the arm's joints) is
+added to the actuation, so position errors under the arm's own 110 kg stay sub-millimetre.
 The desired velocities come from a ``StateInterpolatorWithDiscreteDerivative``.
 
 ``rx90.position`` (6): desired joint angles. ``gripper.position`` (1): desired opening (m,

@@ -57,7 +57,9 @@ cameras:
   X_PB:
     translation: [0.95, 0.22, 1.1]
     rotation: !Rpy {deg: [-160.3950419, 10.08340284, 93.56838987]}
-time_step: 0.002
+# 4 ms: half the cost of 2 ms; measured at 4 vs 2 ms: path deviation 1.811 vs 1.798 mm, screw
+# turned 91.46 vs 91.45 deg; obstacle run: closest approach 6.96 vs 7.63 mm.
+time_step: 0.004
 table_height: 0.0
 q0: [0.0, -0.3, 2.1, 0.0, 1.3, 0.0]
 gripper_opening0: 0.06

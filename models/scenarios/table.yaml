@@ -29,6 +29,8 @@ cameras:
   X_PB:
     translation: [0.6, 0.0, 1.1]
     rotation: !Rpy {deg: [180.0, 0.0, 0.0]}
+# 2 ms: at 4 ms a block creeps twice as far in the grasp (0.15 vs 0.07 mm per pick and
+# place), which the calibration by robot placements and the relation errors feel.
 time_step: 0.002
 table_height: 0.0
 q0: [0.0, -0.3, 2.1, 0.0, 1.3, 0.0]
