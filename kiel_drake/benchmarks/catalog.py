@@ -74,6 +74,15 @@ def _scaling(*, seed: int = 0, trials: int = 8, log=print) -> list[dict]:
     return scaling.run(seed=100 + seed, trials=trials, log=log)
 
 
+def _sim(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
+    from kiel_drake.behaviors.description import format_table
+    from kiel_drake.benchmarks import sim
+
+    rows, top = sim.run(seed=seed, log=log)
+    log("slowest Python callbacks (cumulative, nested work included)\n" + format_table(top))
+    return rows
+
+
 def _tracking(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     from kiel_drake.benchmarks import tracking
 
@@ -81,6 +90,8 @@ def _tracking(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
 
 
 _STAGES = (
+    Benchmark(name="sim", summary="real-time factor of every behaviour's closed loop and where "
+              "the time goes (target: pick-place >= 3.0, others >= 1.5)", run=_sim),
     Benchmark(name="recognition", summary="recogniser vs Hu moments on Drake-rendered "
               "overhead images", run=_recognition_rendered),
     Benchmark(name="recognition-synthetic", summary="the same on synthetic images (no Drake)",

@@ -14,15 +14,25 @@ step and the flat scene objects. :func:`build_station` turns it into one Diagram
 
 Joint-level control: the plant is discrete (SAP), and every arm and finger actuator carries
 PD gains (``PdControllerGains``), so the plant integrates the PD law implicitly. That stays
-stable with stiff gains at a 2 ms step, which an explicit InverseDynamicsController would not
-without a smaller step and a slower simulation. A gravity-compensation feed-forward
-(``InverseDynamics`` in ``kGravityCompensation`` mode on a plant of arm and gripper alone) is
+stable with stiff gains at 2 ms (the table scenario) and 4 ms (spanner, refrigerator), which
+an explicit InverseDynamicsController would not without a smaller step and a slower
+simulation. A block carried in the fingers creeps in the grasp by about twice as much at 4 ms
+(0.15 against 0.07 mm over a pick and place), which the table's calibration by robot
+placements feels; the spanner and refrigerator figures at 4 ms are within a few hundredths
+of a millimetre of those at 2 ms (the scenario files list them).
+A gravity-compensation feed-forward (Drake's ``InverseDynamics`` in ``kGravityCompensation``
+mode on the station's plant, in C++: the free scene objects do not load the arm's joints) is
 added to the actuation, so position errors under the arm's own 110 kg stay sub-millimetre.
 The desired velocities come from a ``StateInterpolatorWithDiscreteDerivative``.
 
 ``rx90.position`` (6): desired joint angles. ``gripper.position`` (1): desired opening (m,
 0–0.08). ``rx90.state`` (12): measured q, v. ``gripper.state`` (2): measured opening and its
 rate. ``body_poses`` is for measuring results only and is never wired into a control loop.
+
+Cameras: one ``RgbdSensor`` (colour only) per ``CameraConfig``, built as ``ApplyCameraConfig``
+builds it but without its LCM image publisher, which rendered every camera at its ``fps``
+whether any system looked or not. ``<camera>.rgba`` is rendered when it is evaluated: the
+vision systems evaluate it at their own period (0.1 s, the scenarios' 10 Hz ``fps``).
 """
 
 
@@ -35,14 +45,16 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
+    MakeRenderEngineVtk,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     ProximityProperties,
+    RenderEngineVtkParams,
     Role,
 )
-from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import (
+    GetScopedFrameByName,
     ModelDirective,
     ModelDirectives,
     Parser,
@@ -55,9 +67,14 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import PdControllerGains
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
-from pydrake.systems.sensors import ApplyCameraConfig, CameraConfig
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    MatrixGain,
+    StateInterpolatorWithDiscreteDerivative,
+)
+from pydrake.systems.sensors import CameraConfig, RgbdSensor
 
 from kiel_drake.robot.objects import FlatObjectSpec
 from kiel_drake.robot.package import add_package, models_dir
@@ -255,61 +272,67 @@ def _apply_gains(plant: MultibodyPlant, instance, gains) -> None:
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
 
 
-def _make_control_plant(time_step: float) -> MultibodyPlant:
-    """Arm and gripper alone, for the gravity-compensation feed-forward."""
-    plant = MultibodyPlant(time_step)
-    parser = Parser(plant)
-    add_package(parser)
-    ProcessModelDirectives(
-        ModelDirectives(
-            directives=yaml_load_typed(
-                schema=ModelDirectives,
-                filename=str(models_dir() / "scenes" / "rx90_with_gripper.dmd.yaml"),
-            ).directives
-        ),
-        plant,
-        parser,
-    )
-    plant.Finalize()
-    return plant
+def _gravity_selection(plant: MultibodyPlant, rx90, gripper) -> np.ndarray:
+    """(7, nv) matrix taking the plant's generalized forces to the arm's six actuators and
+    the finger drive; one drive moves both fingers (mimic joint), so it carries both."""
+    rows = np.zeros((7, plant.num_velocities()))
+    arm = [plant.get_joint(j) for j in plant.GetJointIndices(rx90)
+           if plant.get_joint(j).num_velocities() == 1]
+    fingers = [plant.get_joint(j) for j in plant.GetJointIndices(gripper)
+               if plant.get_joint(j).num_velocities() == 1]
+    if len(arm) != 6 or len(fingers) != 2:
+        raise ScenarioError(f"expected 6 arm and 2 finger joints, got {len(arm)} and "
+                            f"{len(fingers)}")
+    for k, joint in enumerate(arm):
+        rows[k, joint.velocity_start()] = 1.0
+    for joint in fingers:
+        rows[6, joint.velocity_start()] = 1.0
+    return rows
 
 
+def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
+                config: CameraConfig) -> RgbdSensor:
+    """An RgbdSensor (colour only) as ``ApplyCameraConfig`` builds it, without its LCM
+    image publisher.
 
-class GravityCompensation(LeafSystem):
-    """Generalized forces cancelling gravity on the arm and gripper (no scene objects).
-
-    ::
-
-                          ┌─────────────────────┐
-        rx90.state ──────→│ GravityCompensation │──→ rx90.torque
-        gripper.state ───→│                     │──→ gripper.force
-                          └─────────────────────┘
-
-    Holds its own plant of arm and gripper (Drake's ``InverseDynamics`` would need that plant
-    to outlive it, which a Python-built diagram cannot promise).
+    ``ApplyCameraConfig`` always adds a publisher that renders and sends every image at the
+    camera's ``fps``, whether anything reads it or not; that cost more wall time than the
+    physics in the camera scenes. Here the image is rendered when a system evaluates the
+    ``<camera>.rgba`` port: the vision systems do so at their own period (10 Hz, the
+    camera's ``fps``), so every rendered image is one a vision system looks at.
     """
+    config = copy.deepcopy(config)
+    config.depth = False
+    config.label = False
+    _validate_camera(config)
+    renderer = config.renderer_class
+    if not scene_graph.HasRenderer(config.renderer_name):
+        params = renderer if isinstance(renderer, RenderEngineVtkParams) else \
+            RenderEngineVtkParams()
+        params = copy.deepcopy(params)
+        params.default_clear_color = np.asarray(config.background.rgba)[:3]
+        scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(params))
+    color, depth = config.MakeCameras()
+    base = (GetScopedFrameByName(plant, config.X_PB.base_frame) if config.X_PB.base_frame
+            else plant.world_frame())
+    X_BS = base.GetFixedPoseInBodyFrame() @ config.X_PB.GetDeterministicValue()
+    parent = plant.GetBodyFrameIdOrThrow(base.body().index())
+    sensor = builder.AddNamedSystem(f"rgbd_sensor_{config.name}",
+                                    RgbdSensor(parent, X_BS, color, depth))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    return sensor
 
-    def __init__(self, control_plant: MultibodyPlant):
-        super().__init__()
-        self._plant = control_plant
-        self._context = control_plant.CreateDefaultContext()
-        self.DeclareVectorInputPort("rx90.state", 12)
-        self.DeclareVectorInputPort("gripper.state", 4)
-        self.DeclareVectorOutputPort("rx90.torque", 6, self._calc_arm)
-        self.DeclareVectorOutputPort("gripper.force", 1, self._calc_fingers)
 
-    def _tau(self, context) -> np.ndarray:
-        arm = self.get_input_port(0).Eval(context)
-        fingers = self.get_input_port(1).Eval(context)
-        self._plant.SetPositions(self._context, np.concatenate([arm[:6], fingers[:2]]))
-        return -self._plant.CalcGravityGeneralizedForces(self._context)
-
-    def _calc_arm(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._tau(context)[:6])
-
-    def _calc_fingers(self, context, output: BasicVector) -> None:
-        # One drive moves both fingers (mimic joint): it carries both fingers' loads.
-        output.SetFromVector([self._tau(context)[6:].sum()])
+def _validate_camera(config: CameraConfig) -> None:
+    renderer = config.renderer_class
+    if not (isinstance(renderer, RenderEngineVtkParams) or renderer in ("", "RenderEngineVtk")):
+        raise ScenarioError(f"only the VTK renderer is supported, got {renderer!r}")
+    if config.width <= 0 or config.height <= 0:
+        raise ScenarioError(f"image size must be positive, got {config.width}x{config.height}")
+    if not config.fps > 0:
+        raise ScenarioError(f"fps must be positive, got {config.fps}")
+    if not 0 < config.clipping_near < config.clipping_far:
+        raise ScenarioError("clipping planes must satisfy 0 < near < far")
 
 
 def build_station(
@@ -318,7 +341,8 @@ def build_station(
     """Build the station Diagram described by ``scenario`` (ports: see the module docstring)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap"),
+        MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
+                             use_sampled_output_ports=False),
         builder,
     )
     plant.set_name("plant")
@@ -362,16 +386,19 @@ def build_station(
     builder.Connect(finger_interp.get_output_port(), plant.get_desired_state_input_port(gripper))
     builder.ExportInput(opening_to_fingers.get_input_port(), "gripper.position")
 
-    # Gravity compensation feed-forward on a plant of arm + gripper alone.
+    # Gravity-compensation feed-forward: Drake's InverseDynamics on the station's own plant
+    # (the free scene objects do not load the arm's joints), selected for the actuators.
     gravity = builder.AddNamedSystem(
-        "gravity_compensation", GravityCompensation(_make_control_plant(scenario.time_step))
-    )
-    builder.Connect(plant.get_state_output_port(rx90), gravity.GetInputPort("rx90.state"))
-    builder.Connect(plant.get_state_output_port(gripper), gravity.GetInputPort("gripper.state"))
-    builder.Connect(gravity.GetOutputPort("rx90.torque"), plant.get_actuation_input_port(rx90))
-    builder.Connect(
-        gravity.GetOutputPort("gripper.force"), plant.get_actuation_input_port(gripper)
-    )
+        "gravity_compensation",
+        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    to_actuators = builder.AddNamedSystem(
+        "gravity_to_actuators", MatrixGain(_gravity_selection(plant, rx90, gripper)))
+    builder.Connect(gravity.get_output_port_generalized_force(), to_actuators.get_input_port())
+    split = builder.AddNamedSystem("gravity_split", Demultiplexer([6, 1]))
+    builder.Connect(to_actuators.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(0), plant.get_actuation_input_port(rx90))
+    builder.Connect(split.get_output_port(1), plant.get_actuation_input_port(gripper))
 
     # Measured state.
     builder.ExportOutput(plant.get_state_output_port(rx90), "rx90.state")
@@ -384,19 +411,13 @@ def build_station(
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
 
-    # Cameras. Image messages go to an in-memory LCM so nothing leaves this process.
-    lcm = DrakeLcm("memq://")
+    # Cameras: an RgbdSensor each, rendering when a vision system evaluates its image.
     for config in scenario.cameras:
-        config = copy.deepcopy(config)
-        config.depth = False
-        config.label = False
         try:
-            ApplyCameraConfig(config=config, builder=builder, plant=plant,
-                              scene_graph=scene_graph, lcm=lcm)
+            sensor = _add_camera(builder, plant, scene_graph, config)
         except Exception as err:
             raise ScenarioError(f"camera '{config.name}': {str(err).splitlines()[0]}") from None
-        sensor = builder.GetSubsystemByName(f"rgbd_sensor_{config.name}")
-        builder.ExportOutput(sensor.GetOutputPort("color_image"), f"{config.name}.rgba")
+        builder.ExportOutput(sensor.color_image_output_port(), f"{config.name}.rgba")
 
     if meshcat is not None:
         # 20 Hz is plenty to watch, and keeps a recorded episode's page small.
