@@ -303,11 +303,16 @@ class ReferencePointResult:
     end_line : Line2D or None
         End straight line.
     end_line_method : str
-        "corners" (fit through ≥ 2 tip corners), "corner+normal" (one corner, normal to
-        the middle line) or "face_extent" (no corner: normal to the middle line at the
-        faces' tip extent).
+        "edges" (fit through the sub-pixel end edges of both faces), "corners" (fit
+        through ≥ 2 tip corners), "corner+normal" (one corner, normal to the middle line)
+        or "face_extent" (no corner: normal to the middle line at the faces' tip extent).
     axis : (2,) ndarray or None
         Unit finger direction, body → tips.
+    middle_line_method : str
+        "edges" (bisector of the faces' sub-pixel inner edges) or "middle points" (the
+        line through M).
+    end_edge_points, inner_edge_points : (K, 2) ndarray
+        The sub-pixel edge points of the refinement (tip ends; inner edges).
     """
 
     point: np.ndarray | None
@@ -324,6 +329,9 @@ class ReferencePointResult:
     end_line: Line2D | None = None
     end_line_method: str = ""
     axis: np.ndarray | None = None
+    middle_line_method: str = "middle points"
+    end_edge_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    inner_edge_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def _kmeans_1d(values: np.ndarray, k: int, iterations: int = 30) -> np.ndarray:
@@ -574,6 +582,117 @@ def _rotating_mask_corners(
     return result
 
 
+#: Sampling step (px) along an edge profile, and how far (px) it reaches either side.
+_PROFILE_STEP = 0.1
+_PROFILE_REACH = 3.0
+
+
+def _edge_offsets(grey: np.ndarray, origins: np.ndarray, outward: np.ndarray, a: float,
+                  min_step: float) -> np.ndarray:
+    """Sub-pixel positions of a bright face's edge along profiles (hand-written).
+
+    Each profile starts at an origin (the centre of the face's last pixel along it) and runs
+    along the unit vector ``outward``; the grey levels are sampled bilinearly
+    (``cv2.remap``) every 0.1 px from −3 to +3 px. The edge is where the profile falls
+    through the level halfway between the face level ``a`` and the darkest level beyond
+    the origin (background, gap or a visible side face). Returns the offsets along
+    ``outward`` (NaN where the step is below ``min_step`` or no crossing is found).
+    """
+    if len(origins) == 0:
+        return np.zeros(0)
+    offsets = np.arange(-_PROFILE_REACH, _PROFILE_REACH + 1e-9, _PROFILE_STEP)
+    xy = origins[:, None, :] + offsets[None, :, None] * outward[None, None, :]
+    prof = cv2.remap(grey, xy[..., 0].astype(np.float32), xy[..., 1].astype(np.float32),
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(float)
+    beyond = offsets > 1.0
+    b = prof[:, beyond].min(axis=1)
+    thr = 0.5 * (a + b)
+    above = prof >= thr[:, None]
+    fall = above[:, :-1] & ~above[:, 1:]
+    # the first fall after the face's own samples (offset >= -1)
+    fall[:, offsets[:-1] < -1.0] = False
+    has = fall.any(axis=1) & (a - b >= min_step)
+    i = np.argmax(fall, axis=1)
+    rows = np.arange(len(origins))
+    p0, p1 = prof[rows, i], prof[rows, i + 1]
+    frac = np.clip((p0 - thr) / np.maximum(p0 - p1, 1e-9), 0.0, 1.0)
+    out = offsets[i] + frac * _PROFILE_STEP
+    out[~has] = np.nan
+    return out
+
+
+def _extreme_near(coord: np.ndarray, value: np.ndarray, at: np.ndarray,
+                  excluded: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each position in ``at``: the pixel with the largest ``value`` among those whose
+    ``coord`` lies within 0.75 px, and whether there is one that is not ``excluded``."""
+    near = np.abs(coord[None, :] - at[:, None]) <= 0.75
+    masked = np.where(near, value[None, :], -np.inf)
+    k = np.argmax(masked, axis=1)
+    ok = near.any(axis=1) & ~excluded[k]
+    return k, ok
+
+
+def _robust_line(points: np.ndarray, min_points: int) -> Line2D | None:
+    """Line through edge points (Huber, then least squares on the points within 3 MADs or
+    0.3 px); None with fewer than ``min_points`` or a residual above 0.35 px rms."""
+    if len(points) < min_points:
+        return None
+    line = _fit_line(points, robust=True)
+    resid = line.distance(points)
+    keep = resid <= max(0.3, 3.0 * 1.4826 * float(np.median(resid)))
+    if keep.sum() < min_points:
+        return None
+    line = _fit_line(points[keep])
+    if float(np.sqrt(np.mean(line.distance(points[keep]) ** 2))) > 0.35:
+        return None
+    return line
+
+
+def _face_edge_lines(
+    grey: np.ndarray, labels: np.ndarray, face_labels: tuple[int, int], line: Line2D,
+    a: float, min_step: float,
+) -> tuple[Line2D | None, list[Line2D | None], np.ndarray, np.ndarray]:
+    """Sub-pixel straight lines of the finger top faces' edges (refinement of Fig. 17/18).
+
+    Hand-written (no library fits these edges): the end edge of both faces at the tips
+    (profiles along the middle line ``line``, every 0.5 px across each face) and each
+    face's inner edge, the one towards the other finger (profiles across the middle line,
+    every 0.5 px along the face, clear of the tip and of the patch border). On rendered
+    images without anti-aliasing these lines are about five times more precise than the
+    tip corners (measured in the spanner benchmark). Returns the end line, the two inner
+    edge lines (None where too few edge points were found) and the edge points.
+    """
+    h, w = grey.shape
+    t = line.direction
+    n = np.array([-t[1], t[0]])
+    tip_points, inner_points, inner_lines = [], [], []
+    for lab in face_labels:
+        uv = np.argwhere(labels == lab)[:, ::-1].astype(float)
+        s = (uv - line.point) @ t
+        r = (uv - line.point) @ n
+        on_border = (uv[:, 0] <= 0) | (uv[:, 1] <= 0) | (uv[:, 0] >= w - 1) | (uv[:, 1] >= h - 1)
+        # the end edge: profiles along t, across the face (1.5 px clear of its long edges)
+        rs = np.arange(r.min() + 1.5, r.max() - 1.5 + 1e-9, 0.5)
+        k, ok = _extreme_near(r, s, rs, on_border)
+        origins = line.point + s[k][ok, None] * t + rs[ok, None] * n
+        off = _edge_offsets(grey, origins, t, a, min_step)
+        tip_points.append(origins[np.isfinite(off)] + off[np.isfinite(off), None] * t)
+        # the inner edge: profiles across t towards the middle line
+        side = -1.0 if float(np.mean(r)) > 0 else 1.0  # outward = towards the middle line
+        ss = np.arange(s.min() + 1.5, s.max() - 2.0 + 1e-9, 0.5)
+        k, ok = _extreme_near(s, side * r, ss, on_border)
+        origins = line.point + ss[ok, None] * t + r[k][ok, None] * n
+        off = _edge_offsets(grey, origins, side * n, a, min_step)
+        pts = origins[np.isfinite(off)] + off[np.isfinite(off), None] * (side * n)
+        inner_points.append(pts)
+        inner_lines.append(_robust_line(pts, 5))
+    tips = np.concatenate(tip_points)
+    end_line = None
+    if all(len(p) >= 2 for p in tip_points):
+        end_line = _robust_line(tips, 6)
+    return end_line, inner_lines, tips, np.concatenate(inner_points)
+
+
 def reference_point(
     patch: np.ndarray,
     grasped: bool = False,
@@ -604,7 +723,11 @@ def reference_point(
        is a corner. One point per corner is kept (strongest Shi-Tomasi response) and
        refined with ``cv2.cornerSubPix``; the corners near each finger's tip end are fitted
        with a line.
-    4. The reference point is the intersection of the two lines.
+    4. Refinement (not in the report): both lines are fitted again through sub-pixel
+       points of the top faces' edges — the end line through the end edges of both
+       faces, the middle line as the bisector of their inner edges — wherever enough
+       edge points are found (``end_line_method``/``middle_line_method`` "edges").
+    5. The reference point is the intersection of the two lines.
 
     Parameters
     ----------
@@ -804,14 +927,34 @@ def reference_point(
     else:
         end_line = Line2D(line.point + (s_hi + 0.5) * t, normal.copy())
         result.end_line_method = "face_extent"
+
+    # ---- refinement: the same two lines from sub-pixel edges of the top faces
+    edge_end, inner, result.end_edge_points, result.inner_edge_points = _face_edge_lines(
+        grey.astype(np.float32), labels, (la, lb), line, a, 0.5 * float(min_contrast))
+    if edge_end is not None and abs(t @ edge_end.direction) < math.cos(math.radians(30.0)):
+        end_line = edge_end
+        result.end_line_method = "edges"
     result.end_line = end_line
+    inner_points = None
+    if all(ln is not None for ln in inner):
+        d = [ln.direction * (1.0 if ln.direction @ t >= 0 else -1.0) for ln in inner]
+        if d[0] @ d[1] > math.cos(math.radians(10.0)):
+            hits = [ln.intersect(end_line) for ln in inner]
+            if all(h_ is not None for h_ in hits):
+                inner_points = hits
+                bisector = (d[0] + d[1]) / np.linalg.norm(d[0] + d[1])
+                line = Line2D(0.5 * (hits[0] + hits[1]), bisector)
+                t = bisector
+                result.middle_line = line
+                result.middle_line_method = "edges"
+                result.axis = t.copy()
 
     # ---- reference point (Fig. 14)
     sin_angle = abs(t[0] * end_line.direction[1] - t[1] * end_line.direction[0])
     if sin_angle < math.sin(math.radians(30.0)):
         result.reason = "middle and end straight lines are nearly parallel"
         return result
-    point = line.intersect(end_line)
+    point = line.point.copy() if inner_points is not None else line.intersect(end_line)
     if point is None or not (-0.5 * w <= point[0] <= 1.5 * w and -0.5 * h <= point[1] <= 1.5 * h):
         result.reason = "the lines intersect far outside the patch"
         return result

@@ -85,7 +85,10 @@ def test_intermediate_products():
     assert np.allclose(r.axis, r.middle_line.direction)
     # end line perpendicular, through the four tip corners
     assert abs(r.end_line.direction @ axis) < math.sin(math.radians(2.0))
-    assert r.end_line_method == "corners"
+    assert r.end_line_method == "edges" and r.middle_line_method == "edges"
+    # both refined lines lie on the true edges: the end edges at the tips, the inner edges
+    assert np.abs((r.end_edge_points - true) @ axis).max() < 0.5
+    assert np.abs(np.abs((r.inner_edge_points - true) @ normal) - 10.0).max() < 0.5
     true_corners = np.array([true + y * normal for y in (10.0, 22.0, -10.0, -22.0)])
     assert len(r.tip_corners) == 4
     d = np.linalg.norm(r.tip_corners[:, None] - true_corners[None], axis=2)
