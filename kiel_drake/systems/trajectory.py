@@ -11,6 +11,11 @@ Thin LeafSystems over :mod:`kiel_drake.planning.trajectory`:
 * :class:`ArmCommander` — joint commands for the RX90: a prepared joint trajectory until
   the hand-over time, then the closed-form IK of the attractor's TCP pose, ramped linearly
   over each update period so that the joint-state interpolator sees no steps.
+* :class:`ContextTrajectorySource` — a trajectory's value (e.g. the gripper opening of the
+  same plan), the trajectory held in the Context.
+
+The application's orientation, the prepared approach and the gripper plan are Context
+parameters, so one built diagram runs episode after episode at other spanner poses.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ from kiel_drake.planning.trajectory import (
 from kiel_drake.robot.kinematics import UnreachablePoseError, inverse_kinematics
 from kiel_drake.robot.tool_point import flange_from_tcp
 
-__all__ = ["AttractorStatus", "TrajectoryAttractor", "ArmCommander", "tcp_for_reference"]
+__all__ = ["AttractorStatus", "TrajectoryAttractor", "ArmCommander", "ContextTrajectorySource",
+           "node_yaw", "tcp_for_reference"]
 
 
 def tcp_for_reference(
@@ -43,6 +49,16 @@ def tcp_for_reference(
     R = RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(math.pi)
     p = np.asarray(position, float) - R.multiply(np.asarray(reference_in_tcp, float))
     return RigidTransform(R, p)
+
+
+def node_yaw(structure: TrajectoryStructure, phi: float, orientation: tuple[float, float, float],
+             yaw_offset: float = 0.0) -> float:
+    """Yaw (rad) of a gripper pointing down whose x axis makes ``yaw_offset`` with the unit
+    vector of the node orientation φ in the plane of ``structure`` placed at ``orientation``
+    (φ_xy, φ_xz, φ_yz) (§3.5.1–3.5.2)."""
+    _, e1, e2 = structure.placed_plane(*orientation)
+    d = orientation_direction(phi, e1, e2)
+    return math.atan2(d[1], d[0]) + float(yaw_offset)
 
 
 @dataclass
@@ -69,8 +85,8 @@ class AttractorStatus:
         Commanded reference-point position.
     tcp_pose : RigidTransform or None
         Commanded TCP pose.
-    history : list of (t, measured, target_index)
-        Every update, for plotting.
+    history : list of (t, measured, target_index, commanded)
+        Every update, for plotting and measuring.
     """
 
     started: bool = False
@@ -114,7 +130,8 @@ class TrajectoryAttractor(LeafSystem):
     structure : TrajectoryStructure
         The learned structure.
     phi_xy, phi_xz, phi_yz : float
-        Orientation of the application (rad), e.g. given by the operator.
+        Orientation of the application (rad), e.g. given by the operator: the default of
+        the Context parameter that :meth:`set_orientation` changes per episode.
     start : (3,) array_like or None
         Start point (x_s, y_s, z_s); None: the measured position at ``start_time``.
     reference_in_tcp : (3,) array_like
@@ -177,7 +194,10 @@ class TrajectoryAttractor(LeafSystem):
         if not period > 0:
             raise ValueError(f"period must be > 0, got {period}")
         self._structure = structure
-        self._angles = (float(phi_xy), float(phi_xz), float(phi_yz))
+        angles = np.array([phi_xy, phi_xz, phi_yz], dtype=float)
+        if not np.all(np.isfinite(angles)):
+            raise ValueError(f"phi_xy, phi_xz, phi_yz must be finite, got {angles}")
+        self._default_angles = angles
         self._start = None if start is None else np.asarray(start, float).reshape(3)
         self._ref = np.asarray(reference_in_tcp, float).reshape(3)
         self._yaw_offset = float(yaw_offset)
@@ -185,8 +205,10 @@ class TrajectoryAttractor(LeafSystem):
         self._tol = float(tolerance)
         self._stall = stall_updates
         self._start_time = float(start_time)
-        _, self._e1, self._e2 = structure.placed_plane(*self._angles)
         self.DeclareVectorInputPort("position", 3)
+        # the application's orientation (φ_xy, φ_xz, φ_yz): a parameter, so that one built
+        # diagram can execute the structure at another orientation per episode
+        self._orientation = self.DeclareNumericParameter(BasicVector(angles))
         self._status = self.DeclareAbstractState(AbstractValue.Make(AttractorStatus()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self.DeclareVectorOutputPort("commanded_position", 3, self._calc_commanded)
@@ -197,10 +219,26 @@ class TrajectoryAttractor(LeafSystem):
         self.DeclareVectorOutputPort("done", 1, self._calc_done)
         self.DeclareStateOutputPort("status", self._status)
 
-    def gripper_yaw(self, phi: float) -> float:
-        """Gripper yaw (rad) for the node orientation φ (see the class docstring)."""
-        d = orientation_direction(phi, self._e1, self._e2)
-        return math.atan2(d[1], d[0]) + self._yaw_offset
+    def orientation(self, context=None) -> tuple[float, float, float]:
+        """(φ_xy, φ_xz, φ_yz) of ``context`` (None: the constructor's)."""
+        if context is None:
+            return tuple(float(a) for a in self._default_angles)  # type: ignore[return-value]
+        angles = context.get_numeric_parameter(self._orientation).get_value()
+        return tuple(float(a) for a in angles)  # type: ignore[return-value]
+
+    def set_orientation(self, context, phi_xy: float, phi_xz: float = 0.0,
+                        phi_yz: float = 0.0) -> None:
+        """Set the application's orientation in this system's ``context`` (e.g. after
+        ``diagram.SetDefaultContext``, before an episode)."""
+        angles = np.array([phi_xy, phi_xz, phi_yz], dtype=float)
+        if not np.all(np.isfinite(angles)):
+            raise ValueError(f"phi_xy, phi_xz, phi_yz must be finite, got {angles}")
+        context.get_mutable_numeric_parameter(self._orientation).SetFromVector(angles)
+
+    def gripper_yaw(self, phi: float, context=None) -> float:
+        """Gripper yaw (rad) for the node orientation φ (see the class docstring), at the
+        orientation of ``context`` (None: the constructor's)."""
+        return node_yaw(self._structure, phi, self.orientation(context), self._yaw_offset)
 
     def status(self, context) -> AttractorStatus:
         return context.get_abstract_state(self._status).get_value()
@@ -216,13 +254,14 @@ class TrajectoryAttractor(LeafSystem):
             state.get_mutable_abstract_state(self._status).set_value(new)
             return
         new.measured = p
+        angles = self.orientation(context)
         if not old.started:
             start = p if self._start is None else self._start
             first = self._first
             if first == 0:
-                nodes = self._structure.placed(start, *self._angles)[: self._count]
+                nodes = self._structure.placed(start, *angles)[: self._count]
             else:  # node `first` at the start point
-                rel = self._structure.placed(np.zeros(3), *self._angles)
+                rel = self._structure.placed(np.zeros(3), *angles)
                 nodes = (rel - rel[first] + start)[first: self._count]
             new.attractor = AttractorState(
                 nodes, self._structure.phis[first: self._count], tolerance=self._tol,
@@ -243,8 +282,9 @@ class TrajectoryAttractor(LeafSystem):
         else:
             commanded = att.target_position
         new.commanded = np.asarray(commanded, float)
-        new.tcp_pose = tcp_for_reference(new.commanded, self.gripper_yaw(att.phi), self._ref)
-        new.history.append((t, p, att.target_index))
+        new.tcp_pose = tcp_for_reference(new.commanded, self.gripper_yaw(att.phi, context),
+                                         self._ref)
+        new.history.append((t, p, att.target_index, new.commanded.copy()))
         state.get_mutable_abstract_state(self._status).set_value(new)
 
     def _calc_commanded(self, context, output: BasicVector) -> None:
@@ -271,6 +311,14 @@ class _CommanderState:
     failures: int = 0
 
 
+def _check_trajectory(name: str, trajectory, rows: int | None = None) -> None:
+    if not (hasattr(trajectory, "value") and hasattr(trajectory, "start_time")
+            and hasattr(trajectory, "end_time")):
+        raise TypeError(f"{name} must be a Drake trajectory, got {type(trajectory).__name__}")
+    if rows is not None and trajectory.rows() != rows:
+        raise ValueError(f"{name} must have {rows} rows, got {trajectory.rows()}")
+
+
 class ArmCommander(LeafSystem):
     """RX90 joint commands: a prepared trajectory, then IK of a commanded TCP pose.
 
@@ -285,27 +333,38 @@ class ArmCommander(LeafSystem):
     ``tcp_pose`` input is solved with the closed-form IK (the solution nearest the previous
     command) and the output ramps linearly from the previous command to it within the
     period. An unreachable pose keeps the previous command.
+
+    The prepared trajectory is a parameter of the Context (the constructor's is the
+    default): :meth:`set_prepared_trajectory` gives one built diagram another approach per
+    episode.
     """
 
     def __init__(
         self, q_trajectory, handover_time: float, *, period: float = 0.1, offset: float = 0.0
     ) -> None:
         super().__init__()
-        self._traj = q_trajectory
+        _check_trajectory("q_trajectory", q_trajectory, 6)
         self._handover = float(handover_time)
         self._period = float(period)
         self.DeclareAbstractInputPort("tcp_pose", AbstractValue.Make(RigidTransform()))
+        self._plan = self.DeclareAbstractParameter(AbstractValue.Make(q_trajectory))
         self._state = self.DeclareAbstractState(AbstractValue.Make(_CommanderState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self.DeclareVectorOutputPort("rx90.position", 6, self._calc)
 
-    def _plan_q(self, t: float) -> np.ndarray:
-        t = min(max(t, self._traj.start_time()), self._traj.end_time())
-        return np.asarray(self._traj.value(t)).ravel()
+    def set_prepared_trajectory(self, context, q_trajectory) -> None:
+        """Set the joint trajectory before the hand-over in this system's ``context``."""
+        _check_trajectory("q_trajectory", q_trajectory, 6)
+        context.get_mutable_abstract_parameter(self._plan).set_value(q_trajectory)
 
-    def _current(self, s: _CommanderState, t: float) -> np.ndarray:
+    def _plan_q(self, context, t: float) -> np.ndarray:
+        traj = context.get_abstract_parameter(self._plan).get_value()
+        t = min(max(t, traj.start_time()), traj.end_time())
+        return np.asarray(traj.value(t)).ravel()
+
+    def _current(self, context, s: _CommanderState, t: float) -> np.ndarray:
         if s.q_to is None:
-            return self._plan_q(t)
+            return self._plan_q(context, t)
         a = min(max((t - s.t0) / self._period, 0.0), 1.0)
         return s.q_from + a * (s.q_to - s.q_from)
 
@@ -314,7 +373,7 @@ class ArmCommander(LeafSystem):
         if t < self._handover - 1e-9:
             return
         s = context.get_abstract_state(self._state).get_value()
-        q_now = self._current(s, t)
+        q_now = self._current(context, s, t)
         pose = self.get_input_port(0).Eval(context)
         new = _CommanderState(t, q_now, q_now, s.failures)
         if isinstance(pose, RigidTransform) and np.linalg.norm(pose.translation()) > 0:
@@ -326,4 +385,36 @@ class ArmCommander(LeafSystem):
 
     def _calc(self, context, output: BasicVector) -> None:
         s = context.get_abstract_state(self._state).get_value()
-        output.SetFromVector(self._current(s, context.get_time()))
+        output.SetFromVector(self._current(context, s, context.get_time()))
+
+
+class ContextTrajectorySource(LeafSystem):
+    """The value of a trajectory at the current time; the trajectory is a parameter of the
+    Context (Drake's ``TrajectorySource`` keeps it in the system).
+
+    ::
+
+        ┌─────────────────────────┐
+        │ ContextTrajectorySource │──→ value (rows of the trajectory)
+        └─────────────────────────┘
+
+    Before its start and after its end the trajectory's first and last value are held.
+    :meth:`set_trajectory` loads another one (of the same size) for the next episode.
+    """
+
+    def __init__(self, trajectory) -> None:
+        super().__init__()
+        _check_trajectory("trajectory", trajectory)
+        self._rows = int(trajectory.rows())
+        self._trajectory = self.DeclareAbstractParameter(AbstractValue.Make(trajectory))
+        self.DeclareVectorOutputPort("value", self._rows, self._calc)
+
+    def set_trajectory(self, context, trajectory) -> None:
+        """Set the trajectory in this system's ``context``."""
+        _check_trajectory("trajectory", trajectory, self._rows)
+        context.get_mutable_abstract_parameter(self._trajectory).set_value(trajectory)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        traj = context.get_abstract_parameter(self._trajectory).get_value()
+        t = min(max(context.get_time(), traj.start_time()), traj.end_time())
+        output.SetFromVector(np.asarray(traj.value(t)).ravel())

@@ -15,7 +15,13 @@ from pydrake.trajectories import PiecewisePolynomial
 from kiel_drake.planning.trajectory import TrajectoryStructure
 from kiel_drake.robot.kinematics import forward_kinematics
 from kiel_drake.robot.tool_point import tcp_from_flange, tcp_pose_down
-from kiel_drake.systems.trajectory import ArmCommander, TrajectoryAttractor, tcp_for_reference
+from kiel_drake.systems.trajectory import (
+    ArmCommander,
+    ContextTrajectorySource,
+    TrajectoryAttractor,
+    node_yaw,
+    tcp_for_reference,
+)
 
 
 class Follower(LeafSystem):
@@ -149,3 +155,53 @@ def test_arm_commander_plan_then_ik_ramp():
     reached = tcp_from_flange(forward_kinematics(q))
     assert reached.translation() == pytest.approx(goal.translation(), abs=1e-6)
     assert isinstance(BasicVector(q), BasicVector)
+
+
+def test_orientation_is_a_context_parameter():
+    """φ_xy per episode: the same attractor places the structure turned in one context and
+    straight in another."""
+    structure = _line_structure(4)
+    att = TrajectoryAttractor(structure, phi_xy=0.0, step=0.002)
+    turned, straight = att.CreateDefaultContext(), att.CreateDefaultContext()
+    att.set_orientation(turned, math.pi / 2)
+    assert att.orientation(turned) == pytest.approx((math.pi / 2, 0.0, 0.0))
+    results = []
+    for ctx in (turned, straight):
+        att.get_input_port().FixValue(ctx, np.zeros(3))
+        Simulator(att, ctx).AdvanceTo(0.01)
+        results.append(att.status(ctx).nodes[-1])
+    assert results[0] == pytest.approx([0.0, 0.03, 0.0])
+    assert results[1] == pytest.approx([0.03, 0.0, 0.0])
+    assert att.gripper_yaw(0.3, turned) == pytest.approx(
+        node_yaw(structure, 0.3, (math.pi / 2, 0.0, 0.0)))
+    att.SetDefaultContext(turned)
+    assert att.orientation(turned) == pytest.approx((0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="finite"):
+        att.set_orientation(turned, float("nan"))
+
+
+def test_prepared_trajectory_and_gripper_plan_are_context_parameters():
+    q0 = np.array([0.0, -0.3, 2.1, 0.0, 1.3, 0.0])
+    cmd = ArmCommander(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.c_[q0, q0]),
+                       handover_time=5.0)
+    ctx = cmd.CreateDefaultContext()
+    cmd.get_input_port().FixValue(ctx, AbstractValue.Make(RigidTransform()))
+    other = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.c_[q0, q0 + 0.1])
+    cmd.set_prepared_trajectory(ctx, other)
+    ctx.SetTime(1.0)
+    assert cmd.get_output_port().Eval(ctx) == pytest.approx(q0 + 0.1)
+    cmd.SetDefaultContext(ctx)
+    assert cmd.get_output_port().Eval(ctx) == pytest.approx(q0)
+    with pytest.raises(ValueError, match="6 rows"):
+        cmd.set_prepared_trajectory(ctx, PiecewisePolynomial.ZeroOrderHold([0.0, 1.0],
+                                                                           np.zeros((2, 2))))
+    source = ContextTrajectorySource(PiecewisePolynomial.FirstOrderHold([0.0, 1.0],
+                                                                        [[0.06, 0.01]]))
+    sctx = source.CreateDefaultContext()
+    sctx.SetTime(0.5)
+    assert source.get_output_port().Eval(sctx) == pytest.approx([0.035])
+    source.set_trajectory(sctx, PiecewisePolynomial.FirstOrderHold([0.0, 2.0], [[0.0, 0.02]]))
+    sctx.SetTime(5.0)  # held after the end
+    assert source.get_output_port().Eval(sctx) == pytest.approx([0.02])
+    with pytest.raises(TypeError, match="trajectory"):
+        ContextTrajectorySource("plan")
