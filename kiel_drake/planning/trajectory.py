@@ -446,6 +446,70 @@ class TrajectoryStructure:
             return TrajectoryStructure(v, self.phis[keep], origin=self.origin, phis_given=True)
         return TrajectoryStructure._with_tangent_phis(v, origin=self.origin)
 
+    def smooth_taubin(self, lam: float = 0.5, mu: float = -0.53,
+                      iterations: int = 5) -> TrajectoryStructure:
+        """Smoothing that does not shrink a curved trajectory (not in the report).
+
+        The smoothing of §3.5.3 moves every inner node towards the midpoint of its
+        neighbours; on a curve that midpoint lies inside, so the curve shrinks (three passes
+        with ε₂ = 0.5 pull the middle of a quarter circle of 170 mm radius, 3° between
+        nodes, 0.47 mm inwards). Taubin's λ|μ smoothing (G. Taubin, "A signal processing
+        approach to fair surface design", SIGGRAPH 1995) follows every such step (factor
+        ``lam``, all nodes at once) by one with a negative factor ``mu`` (|μ| slightly
+        above λ), which removes the noise but keeps the curve's size: the same quarter
+        circle moves by 0.07 mm after five passes. Hand-written (a few lines of numpy; no
+        library smooths polylines this way). The first and last node stay where they are;
+        given orientations are kept, the others re-derived from the tangents.
+        """
+        for name, value in (("lam", lam), ("mu", mu)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) \
+                    or not math.isfinite(float(value)):
+                raise TypeError(f"{name} must be a finite float, got {value!r}")
+        if not 0.0 < lam <= 1.0 or not -1.0 <= mu < -lam:
+            raise ValueError(f"need 0 < lam <= 1 and -1 <= mu < -lam, got lam={lam}, mu={mu}")
+        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) \
+                or iterations < 0:
+            raise ValueError(f"iterations must be an int >= 0, got {iterations!r}")
+        v = np.array(self.vectors, dtype=float)
+        for _ in range(int(iterations)):
+            for factor in (float(lam), float(mu)):
+                midpoints = 0.5 * (v[:-2] + v[2:])
+                v[1:-1] = v[1:-1] - factor * (v[1:-1] - midpoints)
+        if np.any(np.linalg.norm(np.diff(v, axis=0), axis=1) == 0.0):
+            raise ValueError("smoothing made two consecutive nodes coincide")
+        if self.phis_given:
+            return TrajectoryStructure(v, self.phis, origin=self.origin, phis_given=True)
+        return TrajectoryStructure._with_tangent_phis(v, origin=self.origin)
+
+    def smooth_spline(self, stops: np.ndarray | None = None) -> TrajectoryStructure:
+        """Smoothing by a cubic smoothing spline per coordinate (not in the report).
+
+        Each coordinate of the nodes is fitted, as a function of the stop number
+        ``stops`` (default 0, 1, ..., m − 1; give the demonstration's stop numbers when some
+        stops were left out), with :func:`scipy.interpolate.make_smoothing_spline`, its
+        smoothness chosen by generalised cross-validation. Unlike the neighbour rules of
+        §3.5.3 (and Taubin's λ|μ, :meth:`smooth_taubin`) it also smooths the first and last
+        node, whose errors would otherwise stay: node 1 is the origin of every vector, so
+        its error shifts the whole placed trajectory. A circle is kept (no shrinking). Given
+        orientations are kept, the others re-derived from the tangents.
+        """
+        from scipy.interpolate import make_smoothing_spline
+
+        m = len(self)
+        if m < 5:
+            raise ValueError(f"the smoothing spline needs at least 5 nodes, got {m}")
+        t = np.arange(m, dtype=float) if stops is None else _as_array("stops", stops, "(m,)")
+        if t.shape != (m,) or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise ValueError(f"stops must be {m} increasing finite numbers, got {stops!r}")
+        v = np.asarray(self.origin) + np.asarray(self.vectors)
+        fitted = np.column_stack([make_smoothing_spline(t, v[:, k])(t) for k in range(3)])
+        if np.any(np.linalg.norm(np.diff(fitted, axis=0), axis=1) == 0.0):
+            raise ValueError("smoothing made two consecutive nodes coincide")
+        origin, vectors = fitted[0], fitted - fitted[0]
+        if self.phis_given:
+            return TrajectoryStructure(vectors, self.phis, origin=origin, phis_given=True)
+        return TrajectoryStructure._with_tangent_phis(vectors, origin=origin)
+
     # ----------------------------------------------------------------- placing
     def placed(
         self, start: np.ndarray, phi_xy: float = 0.0, phi_xz: float = 0.0, phi_yz: float = 0.0

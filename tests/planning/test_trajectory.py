@@ -350,3 +350,60 @@ def test_attractor_state_from_structure_and_reset():
     assert st.index == 1 and not st.done
     with pytest.raises(TypeError):
         AttractorState.from_structure("x", np.zeros(3))
+
+
+def test_taubin_smoothing_keeps_a_circle_and_removes_jitter():
+    angles = np.radians(3.0) * np.arange(31)
+    circle = np.c_[0.17 * np.cos(angles), 0.17 * np.sin(angles), np.zeros(31)]
+    exact = TrajectoryStructure.from_points(circle)
+
+    def off_circle(s):
+        v = s.origin + s.vectors
+        return np.abs(np.hypot(v[:, 0], v[:, 1]) - 0.17).max()
+
+    # the report's smoothing (§3.5.3) shrinks the circle; λ|μ keeps it
+    assert off_circle(exact.smooth(0.0, 0.5, 3)) > 4e-4
+    assert off_circle(exact.smooth_taubin()) < 1e-4
+    rng = np.random.default_rng(0)
+    noisy = TrajectoryStructure.from_points(circle + rng.normal(0, 2e-4, circle.shape))
+    smoothed = noisy.smooth_taubin()
+    assert off_circle(smoothed) < off_circle(noisy)
+    assert smoothed.vectors[-1] == pytest.approx(noisy.vectors[-1])
+    with pytest.raises(ValueError, match="lam"):
+        noisy.smooth_taubin(lam=0.5, mu=-0.4)
+    with pytest.raises(ValueError, match="iterations"):
+        noisy.smooth_taubin(iterations=-1)
+
+
+def test_spline_smoothing_smooths_the_end_nodes_too():
+    """Noise as a stereo pair looking down measures it (0.3 mm in depth, 0.1 mm across):
+    the neighbour rules keep the end nodes' errors, the spline smooths them too."""
+    angles = np.radians(3.0) * np.arange(31)
+    circle = np.c_[0.17 * np.cos(angles), 0.17 * np.sin(angles), np.full(31, 0.1)]
+    rng = np.random.default_rng(1)
+
+    def off_circle(s):
+        n = s.origin + s.vectors
+        return np.hypot(np.hypot(n[:, 0], n[:, 1]) - 0.17, n[:, 2] - 0.1)
+
+    worst = {"spline": [], "taubin": []}
+    ends = {"spline": [], "raw": []}
+    for _ in range(30):
+        noisy = TrajectoryStructure.from_points(
+            circle + rng.normal(0.0, 1.0, circle.shape) * [1e-4, 1e-4, 3e-4])
+        spline, taubin = noisy.smooth_spline(), noisy.smooth_taubin()
+        worst["spline"].append(off_circle(spline).max())
+        worst["taubin"].append(off_circle(taubin).max())
+        ends["spline"].append(off_circle(spline)[[0, -1]].max())
+        ends["raw"].append(off_circle(noisy)[[0, -1]].max())
+    assert np.mean(worst["spline"]) < 0.8 * np.mean(worst["taubin"])
+    assert np.mean(ends["spline"]) < 0.9 * np.mean(ends["raw"])
+    exact = TrajectoryStructure.from_points(circle).smooth_spline()
+    assert off_circle(exact).max() < 5e-5
+    # stop numbers with a gap (a stop left out) are allowed, and must increase
+    kept = np.r_[0:10, 11:31]
+    TrajectoryStructure.from_points(circle[kept]).smooth_spline(kept)
+    with pytest.raises(ValueError, match="stops"):
+        TrajectoryStructure.from_points(circle).smooth_spline(np.zeros(31))
+    with pytest.raises(ValueError, match="5 nodes"):
+        TrajectoryStructure.from_points(circle[:4]).smooth_spline()
