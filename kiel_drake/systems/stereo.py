@@ -67,7 +67,8 @@ class GripperTracker(LeafSystem):
     way and independently (§3.3). At the first update at or after ``start_time`` each
     camera's tracker is started from ``initial_points`` (the approximate reference point in
     the first image — marked by the operator, or predicted from a calibration and the arm's
-    joint angles) with the patch cut around it; every later update searches outwards from
+    joint angles; a Context parameter, see :meth:`set_initial_points`) with the patch cut
+    around it; every later update searches outwards from
     the previous position. Before that the outputs hold ``initial_points`` with
     found = lost = 0. When a camera loses the gripper (left the view, occluded) its
     ``lost`` flag is 1 and its point is the last good position.
@@ -109,7 +110,6 @@ class GripperTracker(LeafSystem):
             raise ValueError(f"period must be > 0, got {period}")
         if isinstance(patch_size, bool) or not isinstance(patch_size, (int, np.integer)):
             raise TypeError(f"patch_size must be an int, got {type(patch_size).__name__}")
-        self._initial = pts.copy()
         self._start = float(start_time)
         self._patch = int(patch_size)
         self._grasped = bool(grasped)
@@ -117,6 +117,8 @@ class GripperTracker(LeafSystem):
         blank = AbstractValue.Make(np.zeros((1, 1), np.uint8))
         self.DeclareAbstractInputPort("left_image", blank)
         self.DeclareAbstractInputPort("right_image", blank)
+        # the approximate first reference points: a parameter, set per episode
+        self._initial = self.DeclareNumericParameter(BasicVector(pts.ravel()))
         init = StereoTrackState(points=pts.copy())
         self._state = self.DeclareAbstractState(AbstractValue.Make(init))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
@@ -124,6 +126,18 @@ class GripperTracker(LeafSystem):
         self.DeclareVectorOutputPort("found", 2, self._calc_found)
         self.DeclareVectorOutputPort("lost", 2, self._calc_lost)
         self.DeclareStateOutputPort("track_state", self._state)
+
+    def set_initial_points(self, context, initial_points: np.ndarray) -> None:
+        """Set the approximate reference points (u, v) of the first left and right image in
+        this system's ``context``; the state before the first update shows them too."""
+        pts = np.asarray(initial_points, dtype=float)
+        if pts.shape != (2, 2) or not np.all(np.isfinite(pts)):
+            raise ValueError(
+                f"initial_points must be a finite (2, 2) array of (u, v) rows, got {pts.shape}"
+            )
+        context.get_mutable_numeric_parameter(self._initial).SetFromVector(pts.ravel())
+        context.get_mutable_abstract_state(self._state).set_value(
+            StereoTrackState(points=pts.copy()))
 
     def _get(self, context) -> StereoTrackState:
         return context.get_abstract_state(self._state).get_value()
@@ -151,8 +165,9 @@ class GripperTracker(LeafSystem):
                     f"got {getattr(image, 'shape', type(image).__name__)}"
                 )
             if starting:
+                initial = context.get_numeric_parameter(self._initial).get_value()
                 new.trackers[k] = gt.GripperTracker.from_image(
-                    image, self._initial[k], self._patch, grasped=self._grasped,
+                    image, initial.reshape(2, 2)[k], self._patch, grasped=self._grasped,
                     **self._options,
                 )
                 res = new.trackers[k].update(image)

@@ -1,11 +1,10 @@
-# Chapter 3 scene (report §3.6): the RX90, the table, a screw carrying a screw spanner, and
-# a fixed stereo pair looking down on the spanner's workspace.
-# Stereo cameras: 512x512, focal 1150 px, both 1.0 m above the table at y = -0.18 and
-# y = +0.22 (baseline 0.40 m along world y), each looking at (0.60, 0.02, 0.10), i.e. about
-# 11 degrees off the vertical; image u runs along world +x. They see the top faces of the
-# finger plates (gripper pointing down) over x in [0.40, 0.80] m, y in [-0.18, 0.22] m.
-# The spanner: its post welded at (0.55, 0.0) on the table, handle initially at -45 degrees
-# (pointing away from the robot, which stands at the origin).
+# Chapter 3 station (report §3.6): the RX90, the table and a fixed stereo pair looking down
+# on the spanner's workspace. The spanner (models/scenes/spanner.sdf) is not part of the
+# station: the behaviour puts it where its scenario says (models/scenarios/spanner_task.yaml).
+# Stereo cameras: 512x512, focal 1150 px, 1.1 m above the table at x = 0.95 m, y = -0.18 m
+# and y = +0.22 m (baseline 0.40 m along world y), each looking at (0.60, 0.02, 0.10); image
+# u runs along world +x. They see the top faces of the finger plates (gripper pointing
+# down) over about x in [0.40, 0.80] m, y in [-0.18, 0.22] m.
 directives:
 - add_directives:
     file: package://kiel_drake/scenes/rx90_with_gripper.dmd.yaml
@@ -17,15 +16,6 @@ directives:
     child: table::table_top
     X_PC:
       translation: [0.62, 0.0, 0.0]
-- add_model:
-    name: spanner
-    file: package://kiel_drake/scenes/spanner.sdf
-- add_weld:
-    parent: world
-    child: spanner::post
-    X_PC:
-      translation: [0.55, 0.0, 0.0]
-      rotation: !Rpy {deg: [0.0, 0.0, -45.0]}
 cameras:
 - name: left
   width: 512

@@ -1,74 +1,106 @@
-"""Behaviour 3 (screw spanner, §3.6): scene, calibration, learning, short application."""
+"""Behaviour 3 (screw spanner, §3.6): calibration, learning, applications, trials, the CLI."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from kiel_drake.behaviors import spanner as sp
-from kiel_drake.planning.trajectory import TrajectoryStructure
-from kiel_drake.vision.stereo import StereoCalibration
+from kiel_drake.behaviors.registry import get
+from kiel_drake.behaviors.spanner import (
+    SpannerKnowledge,
+    SpannerTrials,
+    circle_deviation,
+    learn_knowledge,
+    load_spanner_scenario,
+    nodes_of,
+)
+from kiel_drake.behaviors.spanner.entry import run
+from kiel_drake.behaviors.spanner.figures import trajectory_figure
 
-
-def test_scenario_places_or_removes_the_spanner():
-    s = sp.spanner_scenario(sp.SpannerPose(0.5, 0.1, math.radians(20)))
-    assert [c.name for c in s.cameras] == ["left", "right"]
-    assert s.cameras[0].width == 512
-    names = [d.add_model.name for d in s.directives if d.add_model]
-    assert "spanner" in names
-    weld = [d.add_weld for d in s.directives if d.add_weld and d.add_weld.child == "spanner::post"]
-    X = weld[0].X_PC.GetDeterministicValue()
-    assert X.translation() == pytest.approx([0.5, 0.1, 0.0])
-    empty = sp.spanner_scenario(None, camera_size=256)
-    assert "spanner" not in [d.add_model.name for d in empty.directives if d.add_model]
-    assert empty.cameras[1].width == 256 and empty.cameras[1].focal.x == pytest.approx(575.0)
-
-
-def test_calibration_grid_needs_six_stops():
-    with pytest.raises(ValueError, match="6"):
-        sp.calibration_stops(np.zeros(6), (1, 1, 5))
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "spanner_moved.yaml"
+#: A quicker grasp of the handle keeps the closed-loop tests short.
+FAST = ["application.grasp_durations=[1.0, 0.5, 0.3, 0.2]", "application.handover_time=2.2"]
 
 
 @pytest.fixture(scope="module")
-def pipeline(tmp_path_factory):
-    empty = sp.spanner_scenario(None)
-    q0 = np.asarray(empty.q0, float)
-    cal = sp.calibrate(empty, q0, grid=(3, 3, 2))
-    demo = sp.demonstrate(sp.spanner_scenario(sp.DEMO_POSE), sp.DEMO_POSE, cal.calibration, q0)
-    learned = sp.learn(demo)
-    return cal, demo, learned, tmp_path_factory.mktemp("spanner")
+def learning():
+    """Calibration on a small grid, the demonstration and the learned structure."""
+    scenario = load_spanner_scenario(None, ["calibration.grid=[3, 3, 2]", *FAST])
+    return scenario, learn_knowledge(scenario)
 
 
-def test_calibration_from_the_tracked_reference_point(pipeline):
-    cal, _, _, tmp = pipeline
-    assert cal.used.sum() >= 6
-    assert cal.calibration.reprojection_rms < 0.6
-    assert cal.validation_error.mean() < 2e-3
-    path = cal.calibration.save(tmp / "cal.kd")
-    back = StereoCalibration.load(path)
-    assert back.P1 == pytest.approx(cal.calibration.P1)
+def test_calibration_from_the_tracked_reference_point(learning):
+    _, done = learning
+    c = done.calibration
+    assert c.used.sum() >= 6 and c.found.all()
+    assert c.calibration.reprojection_rms < 0.5
+    assert np.median(c.validation_error) < 1e-3
+    # the tracked reference point lies where the ideal camera projects it
+    err = np.linalg.norm(c.image_points - c.true_image_points, axis=2)
+    assert np.median(err) < 0.3
 
 
-def test_learned_trajectory_is_the_quarter_circle(pipeline):
-    _, demo, learned, tmp = pipeline
-    assert demo.found.all()
-    assert len(learned.smoothed) == 31
-    nodes = learned.smoothed.origin + learned.smoothed.vectors
-    dev = sp.radius_deviation(nodes, sp.DEMO_POSE, sp.REFERENCE_RADIUS)
-    assert np.abs(dev).max() < 1.5e-3
-    back = TrajectoryStructure.load(learned.smoothed.save(tmp / "traj.kd"))
-    assert back.vectors == pytest.approx(learned.smoothed.vectors)
+def test_learned_trajectory_is_the_quarter_circle(learning, tmp_path):
+    _, done = learning
+    demo, learned = done.demonstration, done.learned
+    assert learned.used.all() and len(learned.smoothed) == 31
+    assert np.median(np.linalg.norm(demo.points3d - demo.truth3d, axis=1)) < 1e-3
+    assert circle_deviation(nodes_of(learned.smoothed), demo.pose).max() < 1e-3
+    # smoothing does not shrink the circle: the mean radius stays within 0.2 mm
+    radius = np.hypot(*(nodes_of(learned.smoothed)[:, :2] - [demo.pose.x, demo.pose.y]).T)
+    assert abs(radius.mean() - 0.17) < 2e-4
+    knowledge = done.knowledge
+    knowledge.save(tmp_path)
+    back = SpannerKnowledge.load(tmp_path)
+    assert back.demonstration_pose == demo.pose
+    assert back.structure.vectors == pytest.approx(knowledge.structure.vectors)
+    assert back.calibration.P1 == pytest.approx(knowledge.calibration.P1)
+    (tmp_path / "demonstration_pose.json").unlink()
+    with pytest.raises(ValueError, match="no demonstration_pose.json"):
+        SpannerKnowledge.load(tmp_path)
+    assert trajectory_figure(demo, learned).axes
 
 
-def test_short_application_turns_the_screw(pipeline):
-    cal, _, learned, _ = pipeline
-    app = sp.apply_trajectory(learned.smoothed, cal.calibration, max_nodes=4)
-    assert app.ok, app.message
-    assert app.tracking_found == 1.0
-    # 3 steps of 3 degrees, through the friction grasp
-    assert math.degrees(app.screw_turn) == pytest.approx(9.0, abs=1.5)
-    assert app.path_deviation.max() < 3e-3
-    with pytest.raises(ValueError):
-        sp.apply_trajectory(learned.smoothed, cal.calibration, max_nodes=1)
+def test_trials_are_pure_functions_of_the_seed(learning):
+    """Two trials in a row in one runner give what each gives alone."""
+    scenario, done = learning
+    runner = SpannerTrials(scenario, done.knowledge, max_nodes=2)
+    first, second = runner.run_trial(3), runner.run_trial(4)
+    alone = SpannerTrials(scenario, done.knowledge, max_nodes=2).run_trial(4)
+    for row in (first, second, alone):
+        row.pop("wall_s")
+        assert row["skipped"] == 0
+        # one step of 3 degrees through the friction grasp, the path on the circle
+        assert row["screw_deg"] == pytest.approx(3.0, abs=1.0)
+        assert row["path_dev_max_mm"] < 2.0
+    assert second == alone
+    assert (first["x"], first["y"]) != (second["x"], second["y"])
+
+
+def test_run_the_moved_example_with_saved_knowledge(learning, tmp_path):
+    scenario, done = learning
+    done.knowledge.save(tmp_path / "knowledge")
+    example = load_spanner_scenario(EXAMPLE, FAST)
+    outcome = get("spanner").run(tmp_path / "out", scenario=example, seed=0,
+                                 knowledge=str(tmp_path / "knowledge"), max_nodes=2,
+                                 log=lambda m: None)
+    rows = outcome.tables["applications"]
+    assert [(r["x"], r["y"]) for r in rows] == [(p.x, p.y) for p in example.application.poses]
+    assert outcome.values["applications_done"] == 1.0
+    assert all(abs(r["screw_deg"] - 3.0) < 1.0 for r in rows)
+    assert outcome.values["path_deviation_max_mm"] < 2.0
+    measurements, _ = get("spanner").judge(outcome.values)
+    assert {m.metric.key for m in measurements} >= {"path_deviation_max_mm", "screw_turn_deg"}
+    # the screw's post stayed where the scenario put it (a locked free body)
+    for result, pose in zip(outcome.results, example.application.poses, strict=True):
+        assert result.spanner_final == pytest.approx((pose.x, pose.y, pose.angle), abs=1e-6)
+
+
+def test_run_refuses_missing_knowledge(tmp_path):
+    scenario = load_spanner_scenario()
+    with pytest.raises(ValueError, match="no stereo_calibration.kd"):
+        run(tmp_path, scenario=scenario, knowledge=str(tmp_path), log=lambda m: None)
+    assert math.isfinite(scenario.application.step)

@@ -23,7 +23,11 @@ from kiel_drake.robot.station import (
 
 @pytest.fixture(scope="module")
 def spanner():
-    return load_scenario(default_scenario_path("spanner"))
+    """The chapter-3 station (no spanner since the spanner package places it) with the
+    spanner welded where the scenario used to have it."""
+    station = load_scenario(default_scenario_path("spanner"))
+    return with_model(station, "spanner", "package://kiel_drake/scenes/spanner.sdf",
+                      weld_frame="post", translation=[0.55, 0.0, 0.0], rpy_deg=[0, 0, -45])
 
 
 def test_scaled_cameras_keep_the_view_and_leave_the_original(spanner):

@@ -7,20 +7,26 @@ import pytest
 from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 
-from kiel_drake.behaviors import spanner as sp
+from kiel_drake.behaviors.spanner import StopRenderer, load_spanner_scenario
+from kiel_drake.behaviors.spanner.checks import true_projection
+from kiel_drake.behaviors.spanner.demonstration import demo_stops
+from kiel_drake.behaviors.spanner.scene import HANDLE_WIDTH, reference_point_world, station_with
 from kiel_drake.systems.stereo import GripperTracker, StereoReconstructor
 from kiel_drake.vision.stereo import StereoCalibration, calibrate_dlt
 
 
 @pytest.fixture(scope="module")
 def rendered():
-    scenario = sp.spanner_scenario(sp.DEMO_POSE)
-    renderer = sp.StopRenderer(scenario)
-    qs, angles = sp.demo_stops(sp.DEMO_POSE, np.asarray(scenario.q0, float), steps=2)
-    pairs = [renderer.render(q, sp.HANDLE_WIDTH, float(a)) for q, a in zip(qs, angles, strict=True)]
-    truth = [sp.true_projection(scenario, sp.reference_point_world(q)) for q in qs]
-    away = renderer.render(np.asarray(scenario.q0, float), 0.06, 0.0)  # out of view
-    return scenario, pairs, truth, away
+    scenario = load_spanner_scenario()
+    pose = scenario.demonstration.pose
+    station = station_with(scenario.station, spanner=pose)
+    renderer = StopRenderer(station)
+    angles = np.radians([0.0, 3.0, 6.0])
+    qs = demo_stops(pose, angles, np.asarray(station.q0, float))
+    pairs = [renderer.render(q, HANDLE_WIDTH, float(a)) for q, a in zip(qs, angles, strict=True)]
+    truth = [true_projection(station, reference_point_world(q))[0, :2] for q in qs]
+    away = renderer.render(np.asarray(station.q0, float), 0.06, 0.0)  # out of view
+    return station, pairs, truth, away
 
 
 def _fix(system, context, pair):
@@ -50,6 +56,25 @@ def test_tracker_system_follows_the_rendered_gripper_and_reports_lost(rendered):
     assert tracker.GetOutputPort("image_points").Eval(ctx).reshape(2, 2) == pytest.approx(last)
 
 
+def test_tracker_starts_where_the_context_says(rendered):
+    """The initial points are a Context parameter: one system, two episodes."""
+    _, pairs, truth, _ = rendered
+    tracker = GripperTracker(np.full((2, 2), 30.0), period=0.1, grasped=True)
+    ctx = tracker.CreateDefaultContext()
+    tracker.set_initial_points(ctx, np.rint(truth[0]))
+    assert tracker.GetOutputPort("image_points").Eval(ctx) == pytest.approx(
+        np.rint(truth[0]).ravel())
+    sim = Simulator(tracker, ctx)
+    _fix(tracker, ctx, pairs[0])
+    sim.AdvanceTo(0.01)
+    found = tracker.GetOutputPort("image_points").Eval(ctx).reshape(2, 2)
+    assert np.linalg.norm(found - truth[0], axis=1).max() < 1.0
+    tracker.SetDefaultContext(ctx)  # back to the constructor's start, no tracker state
+    assert tracker.GetOutputPort("image_points").Eval(ctx) == pytest.approx(np.full(4, 30.0))
+    with pytest.raises(ValueError, match="initial_points"):
+        tracker.set_initial_points(ctx, [1.0, 2.0])
+
+
 def test_tracker_rejects_bad_arguments():
     with pytest.raises(ValueError):
         GripperTracker(np.zeros(4))
@@ -60,7 +85,7 @@ def test_tracker_rejects_bad_arguments():
 def _true_cameras(scenario, n=20, seed=0):
     rng = np.random.default_rng(seed)
     world = rng.uniform([0.55, -0.12, 0.06], [0.75, 0.2, 0.16], (n, 3))
-    img = np.array([sp.true_projection(scenario, w) for w in world])
+    img = true_projection(scenario, world)[:, :2]
     return world, img
 
 
@@ -72,7 +97,7 @@ def test_reconstructor_triangulates(rendered):
     rec = StereoReconstructor(cal)
     ctx = rec.CreateDefaultContext()
     target = np.array([0.66, 0.03, 0.1])
-    x = sp.true_projection(scenario, target)
+    x = true_projection(scenario, target)[0, :2]
     rec.get_input_port().FixValue(ctx, x.ravel())
     assert rec.get_output_port().Eval(ctx) == pytest.approx(target, abs=1e-6)
     rec.get_input_port().FixValue(ctx, np.full(4, np.nan))
@@ -88,6 +113,6 @@ def test_calibration_bad_input(rendered):
         StereoCalibration.from_correspondences(world[:5], img[:5, 0], img[:5, 1])
     flat = world.copy()
     flat[:, 2] = 0.1  # coplanar
-    img_flat = np.array([sp.true_projection(scenario, w) for w in flat])
+    img_flat = true_projection(scenario, flat)[:, :2]
     with pytest.raises(ValueError, match="coplanar|degenerate"):
         calibrate_dlt(flat, img_flat[:, 0])

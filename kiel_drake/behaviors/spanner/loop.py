@@ -1,0 +1,226 @@
+"""The closed loop of §3.5.2, built once and reset per episode.
+
+::
+
+    station ─ left.rgba ──→ GreyCamera ─┐
+            ─ right.rgba ─→ GreyCamera ─┴→ GripperTracker → StereoReconstructor
+                                             → TrajectoryAttractor → ArmCommander → station
+    ContextTrajectorySource (gripper plan) ──────────────────────────────────────→ station
+
+The prepared motion (the grasp of the handle, or the approach of the free gripper) runs
+until the hand-over time; then the attractor drives the arm from the reference point the
+cameras measure, at the cameras' 10 Hz. Everything an episode changes — the spanner's and
+the box's poses (free bodies, locked in place), the prepared motion, the gripper plan, the
+application's orientation φ_xy and where the tracker starts — is set in the Context after
+``SetDefaultContext``, so one diagram runs episode after episode and each episode is the
+same as in a fresh diagram. Ground truth (the arm's joint angles, the screw angle) is
+logged for measuring only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from kiel_drake.behaviors.spanner.demonstration import predicted_image_points
+from kiel_drake.behaviors.spanner.scene import (
+    OBSTACLE,
+    PATCH,
+    REFERENCE_IN_TCP,
+    SPANNER,
+    SpannerPose,
+    SpannerSettings,
+    station_with,
+)
+from kiel_drake.planning.trajectory import TrajectoryStructure
+from kiel_drake.robot.motion import MotionPlan
+from kiel_drake.robot.station import build_station, station_plant
+from kiel_drake.systems.camera import GreyCamera
+from kiel_drake.systems.stereo import GripperTracker, StereoReconstructor
+from kiel_drake.systems.trajectory import (
+    ArmCommander,
+    AttractorStatus,
+    ContextTrajectorySource,
+    TrajectoryAttractor,
+)
+from kiel_drake.vision.stereo import StereoCalibration
+
+__all__ = ["AttractionLoop", "EpisodeLog", "YAW_OFFSET"]
+
+#: The gripper's x axis points against the node orientation's direction (fingers along
+#: the handle, the reference point at the outer end of the fingers).
+YAW_OFFSET = math.pi
+
+
+@dataclass(frozen=True, kw_only=True)
+class EpisodeLog:
+    """What one episode of :class:`AttractionLoop` recorded (ground truth for measuring)."""
+
+    status: AttractorStatus
+    #: Arm joint angles (N, 6) at ``arm_times`` (20 Hz), from the plant: measuring only.
+    arm_times: np.ndarray
+    arm_q: np.ndarray
+    #: Per tracker update after the hand-over: reference point found in both images.
+    found_both: np.ndarray
+    #: Screw angle (rad) at the end; NaN without the spanner. Ground truth.
+    screw_angle: float
+    #: Final ground-truth pose (x, y, yaw) of the spanner's post, or None.
+    spanner_final: tuple[float, float, float] | None
+    sim_time: float
+    wall_time: float
+
+
+def _log_message(log, text: str) -> None:
+    if log is not None:
+        log(text)
+
+
+class AttractionLoop:
+    """The diagram of the module docstring for ``structure`` and ``calibration``.
+
+    ``grasped``: the tracker's grasped-object heuristic (the handle between the fingers).
+    ``with_spanner`` / ``with_obstacle``: the spanner / the Fig. 22b box is in the scene as
+    a free body each episode places. ``first_node``/``node_count``: the part of the
+    structure executed. ``meshcat`` shows (and records) the episodes.
+    """
+
+    def __init__(self, scenario: SpannerSettings, calibration: StereoCalibration,
+                 structure: TrajectoryStructure, *, grasped: bool, with_spanner: bool,
+                 with_obstacle: bool = False, first_node: int = 0,
+                 node_count: int | None = None, meshcat=None) -> None:
+        if not isinstance(calibration, StereoCalibration):
+            raise TypeError(f"calibration must be a StereoCalibration, got "
+                            f"{type(calibration).__name__}")
+        if not isinstance(structure, TrajectoryStructure):
+            raise TypeError(f"structure must be a TrajectoryStructure, got "
+                            f"{type(structure).__name__}")
+        a = scenario.application
+        self.scenario, self.calibration, self.structure = scenario, calibration, structure
+        self.handover = float(a.handover_time)
+        self.first_node = int(first_node)
+        count = len(structure) - self.first_node if node_count is None else int(node_count)
+        self.node_count = count
+        station_scenario = station_with(scenario.station, movable_spanner=with_spanner,
+                                        movable_obstacle=with_obstacle)
+        q0 = np.asarray(scenario.station.q0, float)
+        placeholder = MotionPlan(q0, opening0=scenario.station.gripper_opening0)
+        placeholder.wait(self.handover)  # the shape of a plan; each episode loads its own
+        builder = DiagramBuilder()
+        station = builder.AddNamedSystem("station", build_station(station_scenario,
+                                                                  meshcat=meshcat))
+        greys = []
+        for name in ("left", "right"):
+            grey = builder.AddNamedSystem(f"{name}.grey", GreyCamera())
+            builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
+            greys.append(grey)
+        self.tracker = builder.AddNamedSystem("tracker", GripperTracker(
+            np.zeros((2, 2)), period=a.period, offset=0.001, start_time=self.handover,
+            patch_size=PATCH, grasped=grasped))
+        builder.Connect(greys[0].get_output_port(), self.tracker.GetInputPort("left_image"))
+        builder.Connect(greys[1].get_output_port(), self.tracker.GetInputPort("right_image"))
+        recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
+        builder.Connect(self.tracker.GetOutputPort("image_points"), recon.get_input_port())
+        self.attractor = builder.AddNamedSystem("attractor", TrajectoryAttractor(
+            structure, reference_in_tcp=REFERENCE_IN_TCP, yaw_offset=YAW_OFFSET, step=a.step,
+            period=a.period, offset=0.002, start_time=self.handover,
+            stall_updates=a.stall_updates, first_node=self.first_node, node_count=count))
+        builder.Connect(recon.get_output_port(), self.attractor.GetInputPort("position"))
+        self.commander = builder.AddNamedSystem("commander", ArmCommander(
+            placeholder.q_trajectory(), self.handover + 0.05, period=a.period, offset=0.003))
+        builder.Connect(self.attractor.GetOutputPort("tcp_pose"),
+                        self.commander.get_input_port())
+        builder.Connect(self.commander.get_output_port(), station.GetInputPort("rx90.position"))
+        self.fingers = builder.AddNamedSystem(
+            "fingers", ContextTrajectorySource(placeholder.gripper_trajectory()))
+        builder.Connect(self.fingers.get_output_port(), station.GetInputPort("gripper.position"))
+        self._arm_log = LogVectorOutput(station.GetOutputPort("rx90.state"), builder, 0.05)
+        self._found_log = LogVectorOutput(self.tracker.GetOutputPort("found"), builder,
+                                          a.period)
+        self.diagram = builder.Build()
+        self.diagram.set_name("spanner_attraction")
+        self.station = station
+        self.simulator = Simulator(self.diagram)
+        self.plant = station_plant(station)
+        self._spanner = self.plant.GetBodyByName(SPANNER[2]) if with_spanner else None
+        self._box = self.plant.GetBodyByName(OBSTACLE[2]) if with_obstacle else None
+        self._screw = self.plant.GetJointByName("screw_joint") if with_spanner else None
+
+    def _place(self, plant_context, body, X: RigidTransform) -> None:
+        self.plant.SetFreeBodyPose(plant_context, body, X)
+        # the free body's joint (named after it) locked: the body stands where it is put
+        self.plant.GetJointByName(body.name(), body.model_instance()).Lock(plant_context)
+
+    def run(self, plan: MotionPlan, *, phi_xy: float, spanner: SpannerPose | None = None,
+            obstacle: RigidTransform | None = None, log=None, context=None) -> EpisodeLog:
+        """One episode from a reset Context: the prepared ``plan`` (at most until the
+        hand-over time), then the attractor with the structure turned by ``phi_xy``.
+
+        ``context``: run in this Context of :attr:`diagram` (default: the loop's own)."""
+        if plan.duration > self.handover + 1e-9:
+            raise ValueError(f"the prepared motion takes {plan.duration:.2f} s, longer than "
+                             f"the hand-over at {self.handover:.2f} s")
+        if (spanner is None) != (self._spanner is None):
+            raise ValueError("give the spanner's pose exactly when the loop has the spanner")
+        if (obstacle is None) != (self._box is None):
+            raise ValueError("give the box's pose exactly when the loop has the box")
+        plan.wait(self.handover - plan.duration)  # the plan is padded to the hand-over
+        wall = time.perf_counter()
+        simulator = self.simulator if context is None else Simulator(self.diagram, context)
+        context = simulator.get_mutable_context()
+        self.diagram.SetDefaultContext(context)
+        context.SetTime(0.0)
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        if spanner is not None:
+            self._place(plant_context, self._spanner, RigidTransform(
+                RollPitchYaw(0.0, 0.0, spanner.angle), [spanner.x, spanner.y, 0.0]))
+        if obstacle is not None:
+            self._place(plant_context, self._box, obstacle)
+        self.plant.SetPositions(plant_context, self.plant.GetModelInstanceByName("rx90"),
+                                plan.q0)
+        sub = self.diagram.GetMutableSubsystemContext
+        self.commander.set_prepared_trajectory(sub(self.commander, context),
+                                               plan.q_trajectory())
+        self.fingers.set_trajectory(sub(self.fingers, context), plan.gripper_trajectory())
+        self.attractor.set_orientation(sub(self.attractor, context), phi_xy)
+        self.tracker.set_initial_points(sub(self.tracker, context),
+                                        predicted_image_points(self.calibration, plan.q_end))
+        for logger in (self._arm_log, self._found_log):
+            logger.FindMutableLog(context).Clear()
+        simulator.Initialize()
+        att_context = self.attractor.GetMyContextFromRoot(context)
+        end = self.handover + float(self.scenario.application.timeout)
+        t, done_at = 0.0, None
+        while t < end:
+            t = min(t + 0.5, end)
+            simulator.AdvanceTo(t)
+            status = self.attractor.status(att_context)
+            if status.done and done_at is None:
+                done_at = t
+            if done_at is not None and t >= done_at + 0.5:
+                break
+            if abs(t - round(t)) < 1e-9 and t > self.handover:
+                _log_message(log, f"  t={t:.1f}s node {self.first_node + status.target_index}"
+                             f"/{self.first_node + self.node_count - 1}")
+        arm = self._arm_log.FindLog(context)
+        found = self._found_log.FindLog(context)
+        after = found.sample_times() > self.handover + 0.05
+        screw, final = float("nan"), None
+        if self._spanner is not None:
+            screw = float(self._screw.get_angle(plant_context))
+            X = self.plant.GetFreeBodyPose(plant_context, self._spanner)
+            final = (float(X.translation()[0]), float(X.translation()[1]),
+                     float(RollPitchYaw(X.rotation()).yaw_angle()))
+        return EpisodeLog(
+            status=self.attractor.status(att_context), arm_times=arm.sample_times().copy(),
+            arm_q=arm.data()[:6].T.copy(),
+            found_both=found.data()[:, after].min(axis=0) > 0.5 if after.any()
+            else np.zeros(0, bool),
+            screw_angle=screw, spanner_final=final, sim_time=float(context.get_time()),
+            wall_time=time.perf_counter() - wall)
