@@ -34,7 +34,7 @@ calibration:
   margin: 0.03
   yaw_deg: []
   yaw_margin_deg: 10.0
-  grid: [4, 4, 3]
+  grid: [5, 5, 3]
   opening: 0.03
   hold_out_every: 4
 obstacle:

@@ -154,10 +154,11 @@ def _track_stops(renderer: StopRenderer, frames: list[np.ndarray], is_stop: np.n
     """Track the reference point through the calibration frames; its image points (N, 2,
     2) and found flags (N, 2) at the stops.
 
-    Once 12 stops seen in both images span the volume, a preliminary DLT from them
-    predicts the reference point at every further stop (the robot knows where it stands);
-    a camera whose tracker has lost the gripper there, or follows something else, is
-    started again at the prediction (not in the report: keeps one occlusion from spoiling
+    Once the stops seen in both images span the volume, a preliminary DLT from them
+    predicts the reference point at every further stop (the robot knows where it stands).
+    Where a camera's tracker has lost the gripper or follows something else, a fresh one
+    is started at the prediction and kept if it finds the gripper there; otherwise the
+    stop is not used for that camera (not in the report: keeps one occlusion from spoiling
     the rest of the calibration)."""
     trackers: list[gt.GripperTracker] = []
     points, found, seen = [], [], []
@@ -175,13 +176,16 @@ def _track_stops(renderer: StopRenderer, frames: list[np.ndarray], is_stop: np.n
         if prelim is not None:
             predicted = prelim.project(world[stop])
             for c in (0, 1):
-                if not results[c].found or np.linalg.norm(results[c].point - predicted[c]) \
-                        > REACQUIRE_PX:
-                    trackers[c] = gt.GripperTracker.from_image(pair[c], predicted[c], PATCH)
-                    results[c] = trackers[c].update(pair[c])
-                    # still not where the gripper must be: not used (occluded, confused)
-                    ok[c] = results[c].found and bool(np.linalg.norm(
-                        results[c].point - predicted[c]) <= REACQUIRE_PX)
+                if results[c].found and np.linalg.norm(results[c].point - predicted[c]) \
+                        <= REACQUIRE_PX:
+                    continue
+                # a fresh tracker where the gripper must be; kept only if it finds it there
+                fresh = gt.GripperTracker.from_image(pair[c], predicted[c], PATCH)
+                result = fresh.update(pair[c])
+                ok[c] = bool(result.found and np.linalg.norm(result.point - predicted[c])
+                             <= REACQUIRE_PX)
+                if ok[c]:
+                    trackers[c], results[c] = fresh, result
         points.append([r.point for r in results])
         found.append(ok)
         if all(found[-1]):
@@ -199,15 +203,20 @@ class _Prelim:
 
 
 def _preliminary(world: np.ndarray, points: np.ndarray | None) -> _Prelim | None:
-    """A DLT from the stops seen so far once they span 3-D (>= 12 stops, >= 15 mm in every
-    direction), else None."""
-    if points is None or len(world) < 12 or np.min(np.ptp(world, axis=0)) < 0.015:
+    """A DLT from the stops seen so far once they span the volume well (>= 12 stops, a
+    spread of >= 20 mm (rms) in the thinnest direction) and fit it (rms <= 0.5 px); else
+    None: a DLT of nearly coplanar points predicts badly away from them."""
+    if points is None or len(world) < 12:
+        return None
+    spread = np.linalg.svd(world - world.mean(axis=0), compute_uv=False)[-1]
+    if spread / np.sqrt(len(world)) < 0.02:
         return None
     try:
-        return _Prelim(StereoCalibration.from_correspondences(world, points[:, 0],
-                                                              points[:, 1]))
+        calibration = StereoCalibration.from_correspondences(world, points[:, 0],
+                                                             points[:, 1])
     except ValueError:
         return None
+    return _Prelim(calibration) if calibration.reprojection_rms <= 0.5 else None
 
 
 def calibrate(scenario: SpannerSettings, extra: Sequence[SpannerPose] = (),

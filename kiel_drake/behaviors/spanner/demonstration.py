@@ -93,10 +93,15 @@ def predicted_image_points(calibration: StereoCalibration, q: np.ndarray) -> np.
 
 def stereo_residual(calibration: StereoCalibration, image_points: np.ndarray,
                     points3d: np.ndarray) -> np.ndarray:
-    """Largest reprojection error (px) of each reconstructed point in either image."""
-    return np.maximum(
-        np.linalg.norm(project(calibration.P1, points3d) - image_points[:, 0], axis=1),
-        np.linalg.norm(project(calibration.P2, points3d) - image_points[:, 1], axis=1))
+    """Largest reprojection error (px) of each reconstructed point in either image (inf
+    where the point could not be reconstructed)."""
+    out = np.full(len(points3d), np.inf)
+    ok = np.all(np.isfinite(points3d), axis=1)
+    if ok.any():
+        out[ok] = np.maximum(
+            np.linalg.norm(project(calibration.P1, points3d[ok]) - image_points[ok, 0], axis=1),
+            np.linalg.norm(project(calibration.P2, points3d[ok]) - image_points[ok, 1], axis=1))
+    return out
 
 
 def demonstrate(scenario: SpannerSettings, calibration: StereoCalibration, *,

@@ -149,7 +149,7 @@ class CalibrationSettings:
     yaw_deg: list[float] = field(default_factory=list)
     yaw_margin_deg: float = 10.0
     #: Number of stops along x, y and z.
-    grid: list[int] = field(default_factory=lambda: [4, 4, 3])
+    grid: list[int] = field(default_factory=lambda: [5, 5, 3])
     #: Gripper opening (m) at the stops (free gripper).
     opening: float = 0.03
     #: Every n-th stop is held out of the DLT to measure the triangulation error.
