@@ -140,3 +140,15 @@ def test_cli_refuses_a_bad_scenario_in_one_line(tmp_path, capsys):
                  str(tmp_path)]) == 2
     assert "application.timeout" in capsys.readouterr().err
     assert not (tmp_path / "spanner").exists()
+
+
+def test_run_refuses_a_seed_that_moves_a_pose_out_of_view(tmp_path):
+    from kiel_drake.behaviors.spanner.entry import jittered, run
+
+    s = load_spanner_scenario(None, ["application.poses=[{x: 0.55, y: -0.06, angle_deg: -45}]",
+                                     "application.seed_jitter=0.05"])
+    seed = next(k for k in range(1, 50)
+                if jittered(s.application.poses[0], s, k).y < -0.09)
+    with pytest.raises(ValueError, match=f"--seed {seed} moves application.poses\\[0\\]"):
+        run(tmp_path, scenario=s, seed=seed, log=lambda m: None)
+    assert not any(tmp_path.iterdir())

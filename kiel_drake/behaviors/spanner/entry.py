@@ -18,6 +18,7 @@ from kiel_drake.behaviors.description import (
     Target,
 )
 from kiel_drake.behaviors.spanner.application import ApplicationResult, SpannerApplications
+from kiel_drake.behaviors.spanner.checks import demonstration_angles, in_view_problem, reach_problem
 from kiel_drake.behaviors.spanner.figures import (
     obstacle_figure,
     tracking_figure,
@@ -37,7 +38,7 @@ from kiel_drake.behaviors.spanner.scenario import (
     load_spanner_scenario,
     random_pose,
 )
-from kiel_drake.behaviors.spanner.scene import SpannerPose
+from kiel_drake.behaviors.spanner.scene import SpannerPose, arc_points
 from kiel_drake.io import write_figure, write_png
 
 __all__ = ["BEHAVIOUR", "run", "bench", "prepare", "make_runner", "summarise", "SpannerTrials",
@@ -66,6 +67,14 @@ def run(out: Path, *, scenario: SpannerScenario, seed: int = 0, meshcat=None, lo
     pose, then past the obstacle (Fig. 22b); figures under ``out``."""
     out = Path(out)
     t0 = time.perf_counter()
+    poses = [jittered(p, scenario, seed) for p in scenario.application.poses]
+    angles = demonstration_angles(scenario)
+    for k, pose in enumerate(poses):
+        problem = in_view_problem(scenario.station, arc_points(pose, angles)) or reach_problem(
+            pose, angles, np.asarray(scenario.station.q0, float))
+        if problem:
+            raise ValueError(f"--seed {seed} moves application.poses[{k}] to {pose.text()}: "
+                             f"{problem}")
     loaded = _knowledge_option(knowledge)
     values: dict[str, Any] = {}
     figures: list[Path] = []
@@ -82,8 +91,7 @@ def run(out: Path, *, scenario: SpannerScenario, seed: int = 0, meshcat=None, lo
         log(f"knowledge loaded from {knowledge}")
     applications = SpannerApplications(scenario, known, max_nodes=max_nodes, meshcat=meshcat)
     results: list[ApplicationResult] = []
-    for base in scenario.application.poses:
-        pose = jittered(base, scenario, seed)
+    for pose in poses:
         log(f"application: spanner at {pose.text()} ...")
         results.append(applications.run(pose, log=log))
     done = [r.done for r in results]
