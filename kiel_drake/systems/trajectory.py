@@ -350,7 +350,10 @@ class ArmCommander(LeafSystem):
         self._plan = self.DeclareAbstractParameter(AbstractValue.Make(q_trajectory))
         self._state = self.DeclareAbstractState(AbstractValue.Make(_CommanderState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
-        self.DeclareVectorOutputPort("rx90.position", 6, self._calc)
+        # the command depends on the clock, the state and the prepared trajectory only
+        self.DeclareVectorOutputPort("rx90.position", 6, self._calc, {
+            self.time_ticket(), self.abstract_state_ticket(self._state),
+            self.all_parameters_ticket()})
 
     def set_prepared_trajectory(self, context, q_trajectory) -> None:
         """Set the joint trajectory before the hand-over in this system's ``context``."""
@@ -407,7 +410,8 @@ class ContextTrajectorySource(LeafSystem):
         _check_trajectory("trajectory", trajectory)
         self._rows = int(trajectory.rows())
         self._trajectory = self.DeclareAbstractParameter(AbstractValue.Make(trajectory))
-        self.DeclareVectorOutputPort("value", self._rows, self._calc)
+        self.DeclareVectorOutputPort("value", self._rows, self._calc,
+                                     {self.time_ticket(), self.all_parameters_ticket()})
 
     def set_trajectory(self, context, trajectory) -> None:
         """Set the trajectory in this system's ``context``."""
