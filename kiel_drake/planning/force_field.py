@@ -38,14 +38,23 @@ repellers (peak ``virtual_strength`` α = 0.5 α by default): with full-strength
 push away from a null point, added to the attractor, could drive the hand through an
 obstacle's clearance (observed in a narrow-gap test before this choice).
 
+**State as values.** What changes during a navigation — the repellers, the recent positions
+of the stall test, the random generator of the nudge and whether the goal was reached — can
+be taken out of a :class:`Navigator` as one immutable :class:`NavigatorState` and put back
+into a fresh one (:meth:`Navigator.state`, :meth:`Navigator.restored`). A Drake system keeps
+that value in its Context, so a second context, a reset or a second trial starts from the
+same state as the first (:class:`~kiel_drake.systems.navigation.RBFNavigator`).
+
 Hand-written: the field and navigation are a few lines of numpy; ``scipy.special.lambertw``
 solves for σ.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import copy
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.special import lambertw
@@ -57,7 +66,9 @@ __all__ = [
     "sigma_for_clearance",
     "default_gain",
     "ForceField",
+    "RepellerSet",
     "Navigator",
+    "NavigatorState",
     "NavigationResult",
     "navigate",
 ]
@@ -221,6 +232,60 @@ def sigma_for_clearance(
     return D / np.sqrt(s2)
 
 
+def _frozen(a: np.ndarray, dtype: Any = float) -> np.ndarray:
+    out = np.array(a, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class RepellerSet:
+    """The repellers of a field as an immutable value (read-only copies of the arrays).
+
+    Attributes
+    ----------
+    centres : ndarray, shape (R, d)
+        Repeller centres H.
+    sigma, gain : ndarray, shape (R,)
+        Width σ and gain κ of each repeller (eq. 15–16).
+    virtual : ndarray of bool, shape (R,)
+        Whether the repeller was placed at a local minimum (not at a seen obstacle).
+    """
+
+    centres: np.ndarray
+    sigma: np.ndarray
+    gain: np.ndarray
+    virtual: np.ndarray
+
+    def __post_init__(self) -> None:
+        centres = _frozen(self.centres)
+        if centres.ndim != 2:
+            raise ValueError(f"centres must have shape (R, d), got {centres.shape}")
+        n = centres.shape[0]
+        object.__setattr__(self, "centres", centres)
+        for name, dtype in (("sigma", float), ("gain", float), ("virtual", bool)):
+            arr = _frozen(getattr(self, name), dtype)
+            if arr.shape != (n,):
+                raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
+            object.__setattr__(self, name, arr)
+
+    @classmethod
+    def empty(cls, dim: int) -> RepellerSet:
+        """No repellers in ``dim`` dimensions."""
+        return cls(np.zeros((0, int(dim))), np.zeros(0), np.zeros(0), np.zeros(0, bool))
+
+    def __len__(self) -> int:
+        return int(self.centres.shape[0])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, RepellerSet):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, k), getattr(other, k))
+                   for k in ("centres", "sigma", "gain", "virtual"))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 class ForceField:
     """Attractor at the goal plus repellers at obstacle points (report §4.5, eq. 14–16).
 
@@ -285,10 +350,37 @@ class ForceField:
         """D = clearance + inaccuracy: inside it a default repeller beats the attractor."""
         return self.clearance + self.inaccuracy
 
+    @property
+    def repeller_set(self) -> RepellerSet:
+        """All repellers as an immutable value (a copy)."""
+        return RepellerSet(self._H, self._sig, self._gain, self._virtual)
+
+    def with_repellers(self, repellers: RepellerSet, goal: np.ndarray | None = None
+                       ) -> ForceField:
+        """A copy of this field (same α, σ, κ) with ``repellers`` instead of its own, and
+        ``goal`` instead of its goal when given."""
+        if not isinstance(repellers, RepellerSet):
+            raise TypeError(f"repellers must be a RepellerSet, got {type(repellers).__name__}")
+        if len(repellers) and repellers.centres.shape[1] != self.dim:
+            raise ValueError(f"repellers have {repellers.centres.shape[1]} coordinates, the "
+                             f"field {self.dim}")
+        other = self.copy()
+        if goal is not None:
+            G, single = _points("goal", goal, self.dim)
+            if not single:
+                raise ValueError(f"goal must be one point of shape (d,), got {np.shape(goal)}")
+            other.goal = G[0].copy()
+        other._H = np.array(repellers.centres, dtype=float).reshape(-1, self.dim)
+        other._sig = np.array(repellers.sigma, dtype=float)
+        other._gain = np.array(repellers.gain, dtype=float)
+        other._virtual = np.array(repellers.virtual, dtype=bool)
+        return other
+
     def copy(self) -> ForceField:
         """An independent copy (same goal, parameters and repellers)."""
         other = ForceField.__new__(ForceField)
         other.__dict__.update(self.__dict__)
+        other.goal = self.goal.copy()
         other._H = self._H.copy()
         other._sig = self._sig.copy()
         other._gain = self._gain.copy()
@@ -455,6 +547,43 @@ class NavigationResult:
     field: ForceField
 
 
+@dataclass(frozen=True, eq=False)
+class NavigatorState:
+    """What a :class:`Navigator` changes while it runs, as one immutable value.
+
+    Attributes
+    ----------
+    repellers : RepellerSet
+        The field's repellers (seen obstacles and virtual ones).
+    recent : tuple of ndarray
+        The positions of the stall test's window (oldest first).
+    rng_state : mapping
+        The state of the nudge's random generator (``bit_generator.state``).
+    reached : bool
+        Whether the goal has been reached.
+    """
+
+    repellers: RepellerSet
+    recent: tuple[np.ndarray, ...]
+    rng_state: Mapping[str, Any]
+    reached: bool
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "recent", tuple(_frozen(p) for p in self.recent))
+        object.__setattr__(self, "rng_state", copy.deepcopy(dict(self.rng_state)))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, NavigatorState):
+            return NotImplemented
+        return (self.repellers == other.repellers and self.reached == other.reached
+                and len(self.recent) == len(other.recent)
+                and all(np.array_equal(a, b) for a, b in zip(self.recent, other.recent,
+                                                             strict=True))
+                and self.rng_state == other.rng_state)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 class Navigator:
     """Step-by-step navigation in a dynamically growing force field (report §4.5).
 
@@ -525,6 +654,27 @@ class Navigator:
         self._rng = np.random.default_rng(seed)
         self._recent: list[np.ndarray] = []
         self.reached = False
+
+    @property
+    def state(self) -> NavigatorState:
+        """What has changed since construction, as an immutable value (copies)."""
+        return NavigatorState(repellers=self.field.repeller_set, recent=tuple(self._recent),
+                              rng_state=self._rng.bit_generator.state, reached=self.reached)
+
+    def restored(self, state: NavigatorState, goal: np.ndarray | None = None) -> Navigator:
+        """A new navigator with this one's parameters and ``state`` (this one is unchanged).
+
+        ``goal`` replaces the field's goal (the repellers stay where they are).
+        """
+        if not isinstance(state, NavigatorState):
+            raise TypeError(f"state must be a NavigatorState, got {type(state).__name__}")
+        other = copy.copy(self)
+        other.field = self.field.with_repellers(state.repellers, goal)
+        other._rng = np.random.default_rng(0)  # its state is replaced on the next line
+        other._rng.bit_generator.state = copy.deepcopy(dict(state.rng_state))
+        other._recent = [np.array(p, dtype=float) for p in state.recent]
+        other.reached = bool(state.reached)
+        return other
 
     def observe(self, obstacles: np.ndarray | None) -> int:
         """Add repellers for newly seen obstacle points (k, d); returns how many were new."""

@@ -6,6 +6,8 @@ import pytest
 from kiel_drake.planning.force_field import (
     ForceField,
     Navigator,
+    NavigatorState,
+    RepellerSet,
     attractor_field,
     default_gain,
     navigate,
@@ -172,6 +174,51 @@ def test_navigate_is_pure_and_navigator_steps():
         if nav.reached:
             break
     assert nav.reached and np.allclose(P, 0.0)
+
+
+def _walk(nav, P, steps):
+    path = []
+    for _ in range(steps):
+        P = nav.advance(P)
+        path.append(P.copy())
+    return P, np.array(path)
+
+
+def test_navigator_state_round_trip_continues_identically():
+    """A navigator restored from another's state value continues exactly as the original."""
+    ff = ForceField([0.0, 0.0, 0.0], clearance=0.05)
+    # A wall across the way: null vectors and stalls, so virtual repellers and nudges happen.
+    ff.add_repeller(np.array([[0.2, y, 0.0] for y in np.linspace(-0.02, 0.02, 3)]))
+    nav = Navigator(ff, step_length=0.01, seed=4)
+    fresh = nav.state
+    P, _ = _walk(nav, np.array([0.45, 0.0, 0.0]), 40)
+    saved = nav.state
+    assert isinstance(saved, NavigatorState) and len(saved.repellers) > 3  # virtual ones
+    twin = nav.restored(saved)
+    a, path_a = _walk(nav, P.copy(), 60)
+    b, path_b = _walk(twin, P.copy(), 60)
+    assert np.array_equal(path_a, path_b) and nav.state == twin.state
+    # The value is immutable and the restored navigator did not change the saved state.
+    assert saved != nav.state
+    with pytest.raises(ValueError):
+        saved.repellers.centres[0, 0] = 1.0
+    # Restoring the state from before the walk starts over: no repellers of the walk.
+    again = nav.restored(fresh)
+    assert again.state == fresh and len(again.field.repellers) == 3 and not again.reached
+    # A new goal moves the attractor, not the repellers.
+    moved = nav.restored(saved, goal=np.array([0.0, 0.1, 0.0]))
+    assert np.allclose(moved.field.goal, [0.0, 0.1, 0.0])
+    assert np.array_equal(moved.field.repellers, saved.repellers.centres)
+    assert np.allclose(nav.field.goal, 0.0)
+
+
+def test_repeller_set_checks_shapes():
+    empty = RepellerSet.empty(3)
+    assert len(empty) == 0 and empty.centres.shape == (0, 3)
+    with pytest.raises(ValueError, match="sigma"):
+        RepellerSet(np.zeros((2, 3)), np.ones(3), np.ones(2), np.zeros(2, bool))
+    with pytest.raises(TypeError, match="RepellerSet"):
+        ForceField([0.0, 0.0, 0.0]).with_repellers(np.zeros((1, 3)))
 
 
 def test_bad_arguments():
