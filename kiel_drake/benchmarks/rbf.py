@@ -19,7 +19,7 @@ used. Figures are measured each run; nothing is hard-coded.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import cv2
@@ -27,7 +27,7 @@ import numpy as np
 
 from kiel_drake.learning.calibration_sim import synthesise_calibration
 from kiel_drake.learning.hme import GlobalRBFReconstructor, HMEReconstructor, pinhole_reconstruct
-from kiel_drake.learning.ik_mixture import IKMixture
+from kiel_drake.learning.ik_mixture import ik_accuracy_rows
 
 __all__ = ["run", "print_rows", "toy_arm_fk", "toy_arm_samples"]
 
@@ -135,81 +135,26 @@ def _reconstruction_rows(seed: int, n_jobs: int) -> list[dict]:
 
 
 def _ik_rows(seed: int, ik_samples: Mapping | None) -> list[dict]:
+    """The IK rows of :func:`run`: the toy arm by default, else the supplied samples."""
     if ik_samples is None:
         P, Q = toy_arm_samples(6000, seed=seed)
         Pt, Qt = toy_arm_samples(1000, seed=seed + 1, shrink=0.03)
-        fk: Callable = toy_arm_fk
-        source = "toy 3-DOF arm"
-        fit_kwargs: dict = {}
-    else:
-        if not isinstance(ik_samples, Mapping):
-            raise TypeError(
-                "ik_samples must be a mapping with 'positions' (N,3), 'joints' (N,J), 'fk' "
-                "(callable joints (M,J) -> positions (M,3)) and optionally 'test_positions', "
-                f"'test_joints', 'fit_kwargs', 'name'; got {type(ik_samples).__name__}"
-            )
-        try:
-            P = np.asarray(ik_samples["positions"], dtype=float)
-            Q = np.asarray(ik_samples["joints"], dtype=float)
-            fk = ik_samples["fk"]
-        except KeyError as err:
-            raise ValueError(f"ik_samples lacks key {err}") from None
-        if not callable(fk):
-            raise TypeError("ik_samples['fk'] must be callable")
-        fit_kwargs = dict(ik_samples.get("fit_kwargs", {}))
-        source = str(ik_samples.get("name", "supplied samples"))
-        if "test_positions" in ik_samples:
-            Pt = np.asarray(ik_samples["test_positions"], dtype=float)
-            Qt = np.asarray(ik_samples["test_joints"], dtype=float)
-        else:
-            rng = np.random.default_rng(seed)
-            perm = rng.permutation(len(P))
-            n_test = max(1, len(P) // 5)
-            Pt, Qt = P[perm[:n_test]], Q[perm[:n_test]]
-            P, Q = P[perm[n_test:]], Q[perm[n_test:]]
-    t0 = time.perf_counter()
-    ik = IKMixture.fit(P, Q, seed=seed, **fit_kwargs)
-    fit_s = time.perf_counter() - t0
-    inside = np.asarray(ik.contains(Pt))
-    Pt_in, Qt_in = Pt[inside], Qt[inside]
-    Qp = ik.predict(Pt_in)
-    joint_err = np.degrees(np.abs(Qp - Qt_in))
-    pos_err = 1000.0 * np.linalg.norm(np.asarray(fk(Qp))[:, :3] - Pt_in, axis=1)
-
-    p = Pt_in[0]
-    for _ in range(200):
-        ik.query(p)
-    reps = 3000
-    queries = Pt_in[np.arange(reps) % len(Pt_in)]
-    t0 = time.perf_counter()
-    for q in queries:
-        ik.query(q)
-    query_us = 1e6 * (time.perf_counter() - t0) / reps
-
-    batch = Pt_in[np.arange(1000) % len(Pt_in)]
-    best = np.inf
-    for _ in range(7):
-        t0 = time.perf_counter()
-        ik.predict(batch)
-        best = min(best, time.perf_counter() - t0)
-    return [
-        {
-            "task": "ik",
-            "method": "ik_mixture",
-            "source": source,
-            "mean_joint_err_deg": float(joint_err.mean()),
-            "max_joint_err_deg": float(joint_err.max()),
-            "mean_pos_err_mm": float(pos_err.mean()),
-            "p95_pos_err_mm": float(np.percentile(pos_err, 95)),
-            "query_us": query_us,
-            "batch1000_ms": 1000.0 * best,
-            "fit_s": fit_s,
-            "n_train": int(len(P)),
-            "n_test": int(inside.sum()),
-            "n_test_outside_workspace": int((~inside).sum()),
-            "slices": len(ik.networks),
-        }
-    ]
+        return ik_accuracy_rows(P, Q, toy_arm_fk, test_positions=Pt, test_joints=Qt,
+                                name="toy 3-DOF arm", seed=seed)
+    if not isinstance(ik_samples, Mapping):
+        raise TypeError(
+            "ik_samples must be a mapping with 'positions' (N,3), 'joints' (N,J), 'fk' "
+            "(callable joints (M,J) -> positions (M,3)) and optionally 'test_positions', "
+            f"'test_joints', 'fit_kwargs', 'name'; got {type(ik_samples).__name__}"
+        )
+    try:
+        P, Q, fk = ik_samples["positions"], ik_samples["joints"], ik_samples["fk"]
+    except KeyError as err:
+        raise ValueError(f"ik_samples lacks key {err}") from None
+    return ik_accuracy_rows(P, Q, fk, test_positions=ik_samples.get("test_positions"),
+                            test_joints=ik_samples.get("test_joints"),
+                            fit_kwargs=dict(ik_samples.get("fit_kwargs", {})),
+                            name=str(ik_samples.get("name", "supplied samples")), seed=seed)
 
 
 def run(seed: int = 0, ik_samples: Mapping | None = None, *, n_jobs: int = 2) -> list[dict]:

@@ -33,6 +33,8 @@ Hand-written: no library has this mixture. The networks are
 from __future__ import annotations
 
 import os
+import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -41,7 +43,7 @@ from scipy.spatial import ConvexHull, QhullError
 from kiel_drake import store
 from kiel_drake.learning.rbf import RBFNetwork
 
-__all__ = ["IKMixture", "occupied_space_contains", "KIND"]
+__all__ = ["IKMixture", "occupied_space_contains", "ik_accuracy_rows", "KIND"]
 
 KIND = "ik_mixture"
 _VERSION = 1
@@ -508,3 +510,100 @@ def occupied_space_contains(
     dist = np.linalg.norm(H2[:, None, :] - closest, axis=2)
     inside = np.any(dist <= d[None, :] / 2.0 + margin, axis=1)
     return bool(inside[0]) if single else inside
+
+
+def ik_accuracy_rows(
+    positions: np.ndarray,
+    joints: np.ndarray,
+    fk: Callable[[np.ndarray], np.ndarray],
+    *,
+    test_positions: np.ndarray | None = None,
+    test_joints: np.ndarray | None = None,
+    fit_kwargs: dict | None = None,
+    name: str = "supplied samples",
+    seed: int = 0,
+) -> list[dict]:
+    """Train an :class:`IKMixture` and measure it: joint and position errors, query speed (§4.4).
+
+    The report: "the approximation errors in the rotation angles ω_i can be reduced to 1°
+    in the mean. Applying forward kinematics this results in a mean positioning error of
+    about 3 mm". Measured here on held-out samples inside the trained workspace.
+
+    Parameters
+    ----------
+    positions, joints : array_like, shapes (N, 3) and (N, J)
+        Training samples (goal positions and their joint vectors).
+    fk : callable
+        Forward kinematics, joint vectors (M, J) → positions (M, ≥3).
+    test_positions, test_joints : array_like, optional
+        Held-out samples; default: 20 % of the training samples, drawn with ``seed``.
+    fit_kwargs : dict, optional
+        Keyword arguments of :meth:`IKMixture.fit`.
+    name : str
+        Where the samples come from (the row's ``source``).
+    seed : int
+        Seed of the split and of the training.
+
+    Returns
+    -------
+    list of dict
+        One row: mean/max joint error (deg), mean/p95 position error (mm), time of one
+        :meth:`IKMixture.query` (µs) and of a batch of 1000 (ms), training time, sizes.
+    """
+    if not callable(fk):
+        raise TypeError("fk must be callable joints (M, J) -> positions (M, 3)")
+    P = _array("positions", positions, 3)
+    Q = _array("joints", joints)
+    if Q.ndim != 2 or Q.shape[0] != P.shape[0]:
+        raise ValueError(f"joints must have shape ({P.shape[0]}, J), got {Q.shape}")
+    if (test_positions is None) != (test_joints is None):
+        raise ValueError("give both test_positions and test_joints, or neither")
+    if test_positions is None:
+        rng = np.random.default_rng(seed)
+        perm = rng.permutation(len(P))
+        n_test = max(1, len(P) // 5)
+        Pt, Qt = P[perm[:n_test]], Q[perm[:n_test]]
+        P, Q = P[perm[n_test:]], Q[perm[n_test:]]
+    else:
+        Pt = _array("test_positions", test_positions, 3)
+        Qt = _array("test_joints", test_joints, Q.shape[1])
+    t0 = time.perf_counter()
+    ik = IKMixture.fit(P, Q, seed=seed, **dict(fit_kwargs or {}))
+    fit_s = time.perf_counter() - t0
+    inside = np.asarray(ik.contains(Pt))
+    if not inside.any():
+        raise ValueError("no test sample lies inside the trained workspace")
+    Pt_in, Qt_in = Pt[inside], Qt[inside]
+    Qp = ik.predict(Pt_in)
+    joint_err = np.degrees(np.abs(Qp - Qt_in))
+    pos_err = 1000.0 * np.linalg.norm(np.asarray(fk(Qp))[:, :3] - Pt_in, axis=1)
+    for _ in range(200):  # warm up
+        ik.query(Pt_in[0])
+    reps = 3000
+    queries = Pt_in[np.arange(reps) % len(Pt_in)]
+    t0 = time.perf_counter()
+    for q in queries:
+        ik.query(q)
+    query_us = 1e6 * (time.perf_counter() - t0) / reps
+    batch = Pt_in[np.arange(1000) % len(Pt_in)]
+    best = np.inf
+    for _ in range(7):
+        t0 = time.perf_counter()
+        ik.predict(batch)
+        best = min(best, time.perf_counter() - t0)
+    return [{
+        "task": "ik",
+        "method": "ik_mixture",
+        "source": str(name),
+        "mean_joint_err_deg": float(joint_err.mean()),
+        "max_joint_err_deg": float(joint_err.max()),
+        "mean_pos_err_mm": float(pos_err.mean()),
+        "p95_pos_err_mm": float(np.percentile(pos_err, 95)),
+        "query_us": query_us,
+        "batch1000_ms": 1000.0 * best,
+        "fit_s": fit_s,
+        "n_train": int(len(P)),
+        "n_test": int(inside.sum()),
+        "n_test_outside_workspace": int((~inside).sum()),
+        "slices": len(ik.networks),
+    }]

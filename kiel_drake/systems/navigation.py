@@ -8,14 +8,19 @@ points. :class:`RBFInverseKinematics` (§4.4): hand position → joint angles by
 RBF networks. :class:`RBFNavigator` (§4.5, eq. 14–16): steps the hand through the force
 field, alternating short sensing moves (back off 50 mm, come back) with navigation steps; the
 obstacle points seen become repellers, local minima virtual repellers
-(:class:`~kiel_drake.planning.force_field.Navigator`). The systems are thin: the algorithms
-live in ``vision/``, ``learning/`` and ``planning/``.
+(:class:`~kiel_drake.planning.force_field.Navigator`). :class:`SeededImageNoise` adds the
+camera's grey-level noise. The systems are thin: the algorithms live in ``vision/``,
+``learning/`` and ``planning/``.
+
+All changing state lives in the Context (abstract state, replaced by a new value at every
+update, never changed in place; the noise seed is a parameter): the same diagram run from two
+fresh contexts, or again after ``SetDefaultContext``, gives the same outputs.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -24,11 +29,12 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
-from kiel_drake.planning.force_field import ForceField, Navigator
+from kiel_drake.planning.force_field import Navigator, NavigatorState
 from kiel_drake.vision.flow import track_points
 from kiel_drake.vision.susan import susan_corners
 
 __all__ = [
+    "SeededImageNoise",
     "ObstacleObservation",
     "ObstacleDetector",
     "RBFInverseKinematics",
@@ -38,9 +44,58 @@ __all__ = [
 ]
 
 
-@dataclass
+class SeededImageNoise(LeafSystem):
+    """Additive Gaussian grey-level noise, drawn per frame from (seed, time): no generator state.
+
+    ::
+
+                      ┌──────────────────┐
+        grey_image ──→│ SeededImageNoise │──→ grey_image
+                      └──────────────────┘
+
+    The camera noise of §4.2's video camera. The noise of the frame at time t is drawn from a
+    generator seeded with (``seed``, round(t / 1 ms)), so it is a pure function of the image,
+    the time and the seed; the seed is a numeric parameter of the Context
+    (:meth:`set_seed`), so a trial sets its own without rebuilding the diagram.
+    """
+
+    def __init__(self, noise_std: float = 1.0, seed: int = 0) -> None:
+        super().__init__()
+        if not (np.isfinite(noise_std) and noise_std >= 0):
+            raise ValueError(f"noise_std must be a finite number >= 0, got {noise_std!r}")
+        self._std = float(noise_std)
+        self._seed = self.DeclareNumericParameter(BasicVector([float(int(seed))]))
+        self.DeclareAbstractInputPort("grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
+        self.DeclareAbstractOutputPort(
+            "grey_image", lambda: AbstractValue.Make(np.zeros((1, 1), np.uint8)), self._calc,
+            {self.all_input_ports_ticket(), self.time_ticket(), self.all_parameters_ticket()})
+
+    def set_seed(self, context, seed: int) -> None:
+        """Use ``seed`` in ``context`` (this system's context)."""
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+        context.get_mutable_numeric_parameter(self._seed).SetAtIndex(0, float(seed))
+
+    def _calc(self, context, output: AbstractValue) -> None:
+        image = np.asarray(self.get_input_port(0).Eval(context))
+        if self._std == 0.0:
+            output.set_value(image.copy())
+            return
+        seed = int(context.get_numeric_parameter(self._seed).GetAtIndex(0))
+        rng = np.random.default_rng([seed, int(round(context.get_time() * 1000.0))])
+        noisy = image.astype(np.float32) + rng.normal(0.0, self._std, image.shape)
+        output.set_value(np.clip(np.rint(noisy), 0, 255).astype(np.uint8))
+
+
+@dataclass(frozen=True)
 class ObstacleObservation:
-    """What the detector has seen so far (world frame)."""
+    """What the detector has seen so far (world frame); a value, replaced at each update.
+
+    ``points``: all reconstructed world points so far; ``n_pairs``: sensing pairs used;
+    ``corners`` / ``camera_points``: the last pair's corners and camera-frame points;
+    ``key_image`` / ``key_pose``: the image and camera pose the next pair starts from;
+    ``first_near`` / ``first_corners``: the first pair's near image and its corners (Fig. 25).
+    """
 
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     n_pairs: int = 0
@@ -132,10 +187,9 @@ class ObstacleDetector(LeafSystem):
         if np.max(np.abs(x[6:])) > self._rest:
             return
         obs: ObstacleObservation = context.get_abstract_state(self._obs).get_value()
-        image = self.get_input_port(0).Eval(context)
+        image = np.array(self.get_input_port(0).Eval(context), copy=True)
         X_WC = self._camera_pose(np.asarray(x[:6]))
-        new = ObstacleObservation(obs.points, obs.n_pairs, obs.corners, obs.camera_points,
-                                  image.copy(), X_WC, obs.first_near, obs.first_corners)
+        new = replace(obs, key_image=image, key_pose=X_WC)
         if obs.key_pose is not None:
             d = obs.key_pose.inverse().multiply(X_WC.translation())  # in the key camera frame
             angle = (obs.key_pose.rotation().inverse() @ X_WC.rotation()).ToAngleAxis().angle()
@@ -143,11 +197,10 @@ class ObstacleDetector(LeafSystem):
                     angle < 0.01):
                 corners, cam, world = detect_obstacles(obs.key_image, image, self._hme, X_WC,
                                                        susan_t=self._susan_t)
-                new.points = np.vstack([obs.points, world])
-                new.n_pairs = obs.n_pairs + 1
-                new.corners, new.camera_points = corners, cam
+                new = replace(new, points=np.vstack([obs.points, world]),
+                              n_pairs=obs.n_pairs + 1, corners=corners, camera_points=cam)
                 if obs.first_near is None:
-                    new.first_near, new.first_corners = obs.key_image, corners
+                    new = replace(new, first_near=obs.key_image, first_corners=corners)
             elif np.linalg.norm(d) < 1e-3:
                 return  # the same pose: keep the older key image
         state.get_mutable_abstract_state(self._obs).set_value(new)
@@ -179,20 +232,34 @@ class RBFInverseKinematics(LeafSystem):
         output.SetFromVector(self._ik.query(p))
 
 
-@dataclass
+@dataclass(frozen=True)
 class NavigatorStatus:
-    """State of :class:`RBFNavigator`."""
+    """The phase and targets of :class:`RBFNavigator` (a value, replaced at each update).
+
+    ``target``: commanded hand position; ``anchor``: where a sensing move returns to;
+    ``goal``: the grasp goal read from the ``goal`` input at the last update; ``travelled``:
+    path since the last sensing; ``pairs_seen``: detector pairs when the sensing move began;
+    ``seen``: obstacle points already turned into repellers; ``path``: commanded positions
+    (the measured start first); ``opening``: commanded gripper opening; ``t_phase``: when
+    the phase began; ``n_sensing``: sensing moves done; ``message``: what went wrong.
+    """
 
     phase: str = "start"
-    target: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    anchor: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    target: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    anchor: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    goal: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     travelled: float = 0.0
     pairs_seen: int = 0
-    path: list = field(default_factory=list)
+    seen: int = 0
+    path: tuple[np.ndarray, ...] = ()
     opening: float = 0.08
     t_phase: float = 0.0
     n_sensing: int = 0
     message: str = ""
+
+
+#: The approach direction: the tool axis of the horizontal approach, world +x.
+APPROACH_AXIS = np.array([1.0, 0.0, 0.0])
 
 
 class RBFNavigator(LeafSystem):
@@ -203,26 +270,37 @@ class RBFNavigator(LeafSystem):
                        ┌──────────────┐
         obstacles ────→│              │──→ hand_position
         rx90.state ───→│ RBFNavigator │──→ gripper.position
-                       │              │──→ status
+        goal ─────────→│              │──→ status        (NavigatorStatus)
+                       │              │──→ force_field   (ForceField as built so far)
                        └──────────────┘
+
+    ``goal`` (3) is the task input: the grasp goal, the tool centre point's position at the
+    grasp (the report assumes the goal is known). It may change during a run (a goal refined
+    by vision). At initialisation (``Simulator.Initialize``) the navigator takes the measured
+    hand position ``hand_position(q)`` (forward kinematics of the measured joints) as its
+    start, so after a reset it starts wherever the arm stands.
 
     Phases: ``sense`` (hold, then back off ``sense_step`` along −x, let the detector take
     the pair, come back), ``navigate`` (one field step of ``step_length`` every period; after
     ``sense_every`` m of path, sense again while the goal is further than ``sense_until``),
-    ``approach`` (only when ``grasp_goal`` differs from the field's goal, see below),
-    ``arrive``, ``grasp`` (close the gripper to ``grip_opening``), ``lift`` and ``done``. Steps
-    are clipped into ``bounds`` (lower, upper corner), e.g. the IK mixture's trained box. The
-    hand position is measured by ``hand_position(q)`` (forward kinematics of the measured
-    joints). Obstacle points within ``goal_radius`` (horizontally) of the grasp goal are the
-    goal's own corners and are not made repellers.
+    ``approach``, ``arrive``, ``grasp`` (close the gripper to ``grip_opening``), ``lift`` and
+    ``done``. Field steps are clipped into ``bounds`` (lower, upper corner), e.g. the IK
+    mixture's trained box, no lower than ``floor_below_goal`` under the goal and no further
+    along the approach axis than ``past_pre_goal`` beyond the pre-goal (when given). Obstacle
+    points within ``goal_radius`` (horizontally) of the goal are the goal's own corners and
+    are not made repellers.
 
     **Pre-goal approach** (an engineering addition to §4.5, documented): a parallel-jaw hand
-    can only close around the can if it arrives along its tool axis, centred on the can. When
-    ``grasp_goal`` is given, the force field's goal is a *pre-goal* in front of the can (the
-    caller puts it there); once the field has brought the hand to it, the hand moves in a
-    straight line to ``grasp_goal`` at ``approach_step`` per period (slowing near the goal),
-    then grasps. The lift is ramped at ``lift_step`` per period (a gentle grip tolerates no
-    jerk).
+    can only close around the can if it arrives along its tool axis, centred on the can. The
+    force field's goal is a *pre-goal* ``approach`` m in front of the goal along −x; once the
+    field has brought the hand to it, the hand moves in a straight line to the goal at
+    ``approach_step`` per period (slowing over the last 2 cm), then grasps. The lift is
+    ramped at ``lift_step`` per period (a gentle grip tolerates no jerk).
+
+    **State**: the status and the navigator's :class:`~kiel_drake.planning.force_field.
+    NavigatorState` (repellers, stall window, nudge generator, reached) are abstract state;
+    every update builds the :class:`Navigator` from the state value and stores its new state:
+    nothing in the system object changes while it runs.
     """
 
     def __init__(
@@ -230,7 +308,7 @@ class RBFNavigator(LeafSystem):
         navigator: Navigator,
         hand_position: Callable[[np.ndarray], np.ndarray],
         *,
-        start: np.ndarray,
+        approach: float = 0.0,
         period: float = 0.1,
         offset: float = 0.05,
         sense_step: float = 0.05,
@@ -239,33 +317,41 @@ class RBFNavigator(LeafSystem):
         max_sensing: int = 2,
         goal_radius: float = 0.10,
         grip_opening: float = 0.05,
+        open_width: float = 0.08,
         lift: float = 0.04,
         rest_speed: float = 0.01,
         settle: float = 0.4,
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
-        grasp_goal: np.ndarray | None = None,
+        floor_below_goal: float | None = None,
+        past_pre_goal: float | None = None,
         approach_step: float | None = None,
         lift_step: float | None = None,
         grip_time: float = 1.2,
         hold_time: float = 1.0,
     ) -> None:
         super().__init__()
-        self._bounds = None if bounds is None else (np.asarray(bounds[0], dtype=float),
-                                                    np.asarray(bounds[1], dtype=float))
         if not isinstance(navigator, Navigator):
             raise TypeError("navigator must be a force_field.Navigator")
-        self._nav, self._hand = navigator, hand_position
-        self._start = np.asarray(start, dtype=float)
+        if navigator.field.dim != 3:
+            raise ValueError(f"the navigator's field must be 3-D, got {navigator.field.dim}-D")
+        if not callable(hand_position):
+            raise TypeError("hand_position must be callable q -> (3,) position")
+        self._bounds = None if bounds is None else (np.asarray(bounds[0], dtype=float).copy(),
+                                                    np.asarray(bounds[1], dtype=float).copy())
+        # A private copy: never advanced itself, only restored from the Context's state.
+        self._template = navigator.restored(navigator.state)
+        self._hand = hand_position
+        for name, value in (("approach", approach), ("sense_step", sense_step),
+                            ("goal_radius", goal_radius)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self._approach = float(approach)
         self._sense_step, self._sense_every = float(sense_step), float(sense_every)
         self._sense_until, self._max_sensing = float(sense_until), int(max_sensing)
         self._goal_radius, self._grip = float(goal_radius), float(grip_opening)
         self._lift, self._rest, self._settle = float(lift), float(rest_speed), float(settle)
-        self._grasp_goal = (navigator.field.goal.copy() if grasp_goal is None
-                            else np.asarray(grasp_goal, dtype=float).copy())
-        if self._grasp_goal.shape != navigator.field.goal.shape or not np.all(
-                np.isfinite(self._grasp_goal)):
-            raise ValueError(f"grasp_goal must be a finite {navigator.field.goal.shape} vector, "
-                             f"got {np.shape(grasp_goal)}")
+        self._floor = None if floor_below_goal is None else float(floor_below_goal)
+        self._past = None if past_pre_goal is None else float(past_pre_goal)
         L = navigator.step_length
         self._approach_step = L if approach_step is None else float(approach_step)
         self._lift_step = L if lift_step is None else float(lift_step)
@@ -273,106 +359,152 @@ class RBFNavigator(LeafSystem):
             raise ValueError("approach_step and lift_step must be positive")
         self._grip_time, self._hold_time = float(grip_time), float(hold_time)
         self._period = float(period)
-        self._seen = 0
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
-        init = NavigatorStatus(target=self._start.copy(), anchor=self._start.copy())
+        self.DeclareVectorInputPort("goal", 3)
+        init = NavigatorStatus(opening=float(open_width))
         self._status = self.DeclareAbstractState(AbstractValue.Make(init))
+        self._nav = self.DeclareAbstractState(AbstractValue.Make(self._template.state))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialise)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self.DeclareVectorOutputPort("hand_position", 3, self._calc_hand,
                                      {self.all_state_ticket()})
         self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper,
                                      {self.all_state_ticket()})
         self.DeclareStateOutputPort("status", self._status)
+        self.DeclareAbstractOutputPort(
+            "force_field", lambda: AbstractValue.Make(self._template.field.copy()),
+            self._calc_field, {self.all_state_ticket()})
 
-    @property
-    def field(self) -> ForceField:
-        """The force field as built so far (shared with the Navigator)."""
-        return self._nav.field
+    def set_random_seed(self, context, seed: int) -> None:
+        """Seed the sideways nudge after a local minimum, in ``context`` (this system's)."""
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+        state: NavigatorState = context.get_abstract_state(self._nav).get_value()
+        rng = np.random.default_rng(int(seed))
+        context.get_mutable_abstract_state(self._nav).set_value(
+            replace(state, rng_state=rng.bit_generator.state))
 
-    def _observe(self, obs: ObstacleObservation) -> None:
-        if obs.points.shape[0] <= self._seen:
-            return
-        pts = obs.points[self._seen:]
-        self._seen = obs.points.shape[0]
-        g = self._grasp_goal
-        far = np.hypot(pts[:, 0] - g[0], pts[:, 1] - g[1]) > self._goal_radius
-        self._nav.observe(pts[far])
+    # ------------------------------------------------------------------ helpers
+    def pre_goal(self, goal: np.ndarray) -> np.ndarray:
+        """The force field's goal: ``approach`` m in front of ``goal`` along −x."""
+        return np.asarray(goal, dtype=float) - self._approach * APPROACH_AXIS
+
+    def _goal_input(self, context) -> np.ndarray:
+        goal = np.array(self.get_input_port(2).Eval(context), dtype=float)
+        if not np.all(np.isfinite(goal)):
+            raise ValueError(f"RBFNavigator: the goal input is not finite: {goal}")
+        return goal
+
+    def _navigator(self, context, goal: np.ndarray) -> Navigator:
+        state: NavigatorState = context.get_abstract_state(self._nav).get_value()
+        return self._template.restored(state, goal=self.pre_goal(goal))
+
+    def _clip(self, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        if self._bounds is None:
+            return p
+        lo, hi = self._bounds[0].copy(), self._bounds[1].copy()
+        if self._floor is not None:
+            lo[2] = max(lo[2], goal[2] - self._floor)
+        if self._past is not None:
+            hi[0] = min(hi[0], self.pre_goal(goal)[0] + self._past)
+        return np.clip(p, lo, hi)
+
+    def _observe(self, nav: Navigator, obs: ObstacleObservation, seen: int,
+                 goal: np.ndarray) -> int:
+        """Repellers for the points not yet seen; returns the new count of points seen."""
+        if obs.points.shape[0] <= seen:
+            return seen
+        pts = obs.points[seen:]
+        far = np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) > self._goal_radius
+        nav.observe(pts[far])
+        return int(obs.points.shape[0])
+
+    def _ramp(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
+        d = b - a
+        n = float(np.linalg.norm(d))
+        L = self._template.step_length if step is None else step
+        return b.copy() if n <= L else a + d * (L / n)
+
+    # ------------------------------------------------------------------ events
+    def _initialise(self, context, state) -> None:
+        x = self.get_input_port(1).Eval(context)
+        P = np.asarray(self._hand(np.asarray(x[:6])), dtype=float).copy()
+        s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
+        new = replace(s, phase="start", target=P, anchor=P.copy(),
+                      goal=self._goal_input(context), path=(P.copy(),), t_phase=0.0)
+        state.get_mutable_abstract_state(self._status).set_value(new)
 
     def _update(self, context, state) -> None:
         s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
-        new = NavigatorStatus(**{k: getattr(s, k) for k in s.__dataclass_fields__})
-        new.path = list(s.path)
         t = context.get_time()
         x = self.get_input_port(1).Eval(context)
         at_rest = np.max(np.abs(x[6:])) < self._rest
         obs: ObstacleObservation = self.get_input_port(0).Eval(context)
         P = np.asarray(self._hand(np.asarray(x[:6])))
-        goal = self._grasp_goal
+        goal = self._goal_input(context)
+        nav = self._navigator(context, goal)
+        path = list(s.path)
+        new = replace(s, goal=goal)
         phase = s.phase
-        back = s.anchor - np.array([self._sense_step, 0.0, 0.0])
+        back = s.anchor - self._sense_step * APPROACH_AXIS
         if phase == "start":
-            new.phase, new.t_phase = "sense_hold", t
-            new.path.append(P.copy())
+            new = replace(new, phase="sense_hold", t_phase=t)
         elif phase == "sense_hold":
             # Rest at the anchor long enough for the detector to take the key image.
             if at_rest and t - s.t_phase >= self._settle:
-                new.phase, new.target, new.t_phase = "sense_back", back, t
-                new.pairs_seen = obs.n_pairs
+                new = replace(new, phase="sense_back", target=back, t_phase=t,
+                              pairs_seen=obs.n_pairs)
         elif phase == "sense_back":
-            new.target = self._ramp(s.target, back)
+            new = replace(new, target=self._ramp(s.target, back))
             if obs.n_pairs > s.pairs_seen or t - s.t_phase > 4.0:
-                if obs.n_pairs == s.pairs_seen:
-                    new.message += "sensing pair missed; "
-                self._observe(obs)
-                new.phase, new.target, new.t_phase = "return", s.anchor.copy(), t
-                new.n_sensing = s.n_sensing + 1
+                message = s.message + ("sensing pair missed; " if obs.n_pairs == s.pairs_seen
+                                       else "")
+                new = replace(new, seen=self._observe(nav, obs, s.seen, goal), phase="return",
+                              target=s.anchor.copy(), t_phase=t, n_sensing=s.n_sensing + 1,
+                              message=message)
         elif phase == "return":
-            new.target = self._ramp(s.target, s.anchor)
+            new = replace(new, target=self._ramp(s.target, s.anchor))
             if np.linalg.norm(P - s.anchor) < 0.003 and at_rest:
-                new.phase, new.travelled = "navigate", 0.0
+                new = replace(new, phase="navigate", travelled=0.0)
         elif phase == "navigate":
-            self._observe(obs)
-            nxt = self._nav.advance(s.target)
-            if self._bounds is not None:  # stay inside the workspace the IK was trained on
-                nxt = np.clip(nxt, self._bounds[0], self._bounds[1])
-            new.travelled = s.travelled + float(np.linalg.norm(nxt - s.target))
-            new.target = nxt
-            new.path.append(nxt.copy())
-            if self._nav.reached:
-                new.phase, new.t_phase = "approach", t
+            seen = self._observe(nav, obs, s.seen, goal)
+            nxt = self._clip(nav.advance(s.target), goal)
+            path.append(nxt.copy())
+            new = replace(new, seen=seen, target=nxt,
+                          travelled=s.travelled + float(np.linalg.norm(nxt - s.target)))
+            if nav.reached:
+                new = replace(new, phase="approach", t_phase=t)
             elif (new.travelled >= self._sense_every and s.n_sensing < self._max_sensing
                   and np.linalg.norm(goal - nxt) > self._sense_until):
-                new.phase, new.anchor, new.t_phase = "sense_hold", nxt.copy(), t
+                new = replace(new, phase="sense_hold", anchor=nxt.copy(), t_phase=t)
         elif phase == "approach":
             # Straight along the tool axis to the grasp goal, slowing down over the last 2 cm.
             left = float(np.linalg.norm(goal - s.target))
             step = self._approach_step * min(1.0, max(0.25, left / 0.02))
-            new.target = self._ramp(s.target, goal, step)
-            new.path.append(new.target.copy())
-            if np.linalg.norm(new.target - goal) < 1e-9:
-                new.phase, new.t_phase = "arrive", t
+            target = self._ramp(s.target, goal, step)
+            path.append(target.copy())
+            new = replace(new, target=target)
+            if np.linalg.norm(target - goal) < 1e-9:
+                new = replace(new, phase="arrive", t_phase=t)
         elif phase == "arrive":
             if at_rest and np.linalg.norm(P - goal) < 0.01 or t - s.t_phase > 2.0:
-                new.phase, new.t_phase, new.opening = "grasp", t, self._grip
+                new = replace(new, phase="grasp", t_phase=t, opening=self._grip)
         elif phase == "grasp":
             if t - s.t_phase > self._grip_time:
-                new.phase, new.t_phase = "lift", t
+                new = replace(new, phase="lift", t_phase=t)
         elif phase == "lift":
             top = goal + np.array([0.0, 0.0, self._lift])
-            new.target = self._ramp(s.target, top, self._lift_step)
+            new = replace(new, target=self._ramp(s.target, top, self._lift_step))
             ramp_time = self._period * np.ceil(self._lift / self._lift_step)
             if np.linalg.norm(new.target - top) < 1e-9 and (
                     t - s.t_phase > ramp_time + self._hold_time):
-                new.phase = "done"
+                new = replace(new, phase="done")
+        new = replace(new, path=tuple(path))
         state.get_mutable_abstract_state(self._status).set_value(new)
+        state.get_mutable_abstract_state(self._nav).set_value(nav.state)
 
-    def _ramp(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
-        d = b - a
-        n = float(np.linalg.norm(d))
-        L = self._nav.step_length if step is None else step
-        return b.copy() if n <= L else a + d * (L / n)
-
+    # ------------------------------------------------------------------ outputs
     def _calc_hand(self, context, output: BasicVector) -> None:
         s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
         output.SetFromVector(s.target)
@@ -380,3 +512,10 @@ class RBFNavigator(LeafSystem):
     def _calc_gripper(self, context, output: BasicVector) -> None:
         s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
         output.SetFromVector([s.opening])
+
+    def _calc_field(self, context, output: AbstractValue) -> None:
+        s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
+        state: NavigatorState = context.get_abstract_state(self._nav).get_value()
+        goal = s.goal if np.all(np.isfinite(s.goal)) else self._template.field.goal
+        output.set_value(self._template.field.with_repellers(state.repellers,
+                                                             self.pre_goal(goal)))

@@ -1,65 +1,100 @@
-# Chapter 4 scene (report Fig. 25): the RX90 in front of an open refrigerator cabinet holding
-# two drink cans and a beer bottle on its shelf; the goal is the middle (blue) can.
-# The eye-in-hand camera "hand" is fastened to the gripper 70 mm off the tool axis (above it
-# when the hand points into the refrigerator), looking along the tool axis: a wide-angle lens
-# (75 deg field of view on its 320x320 output, focal 208.51 px; the renderer draws 832x832 at
-# twice that focal length: GreyCamera averages it down 2x (anti-aliasing) to 416x416 and
-# cuts the distorted 320x320 image from it, filled to the corners; barrel distortion
-# k1 = -0.3, k2 = 0.1). The shelf top is at z = 0.30 m, the cabinet's open front at x = 0.62 m.
-# The obstacle cans are welded (static); the goal can is a free body standing on the shelf.
-directives:
-- add_directives:
-    file: package://kiel_drake/scenes/rx90_with_gripper.dmd.yaml
-- add_model:
-    name: fridge
-    file: package://kiel_drake/scenes/fridge.sdf
-- add_weld:
-    parent: world
-    child: fridge::cabinet
-    X_PC:
-      translation: [0.62, 0.0, 0.30]
-- add_model:
-    name: can_left
-    file: package://kiel_drake/scenes/drink_can.sdf
-- add_weld:
-    parent: world
-    child: can_left::body
-    X_PC:
-      translation: [0.80, 0.15, 0.30]
-- add_model:
-    name: bottle
-    file: package://kiel_drake/scenes/beer_bottle.sdf
-- add_weld:
-    parent: world
-    child: bottle::body
-    X_PC:
-      translation: [0.79, -0.15, 0.30]
-- add_model:
-    name: goal_can
-    file: package://kiel_drake/scenes/goal_can.sdf
-    default_free_body_pose:
-      body:
-        base_frame: world
-        translation: [0.86, 0.0, 0.3005]
-cameras:
-- name: hand
-  width: 832
-  height: 832
-  focal: !FocalLength {x: 417.02, y: 417.02}
-  clipping_near: 0.01
-  clipping_far: 3.0
-  z_near: 0.02
-  z_far: 2.5
-  fps: 10.0
-  renderer_name: vtk
-  renderer_class: !RenderEngineVtkParams {}
-  background: {rgba: [0.25, 0.25, 0.27, 1.0]}
-  X_PB:
-    base_frame: gripper::gripper_body
-    translation: [-0.07, 0.0, 0.105]
-    rotation: !Rpy {deg: [0.0, 0.0, -90.0]}
-time_step: 0.002
-table_height: 0.0
-q0: [0.0, 0.2, 1.9, 0.0, -0.5, 0.0]
-gripper_opening0: 0.08
-objects: []
+# Navigation into a refrigerator (report chapter 4, Fig. 25): the behaviour's part of the
+# scenario. The station (RX90, open cabinet, eye-in-hand camera) comes from
+# refrigerator.yaml; a file of your own may override any field here and under `station:`
+# (kiel-drake run fridge --scenario mine.yaml --set goal.position=[0.85,0.02]).
+# Lengths in m, angles in rad, masses in kg, colours RGBA in 0..1.
+
+# The lower shelf of the cabinet (models/scenes/fridge.sdf welded at x = 0.62, z = 0.30).
+shelf: {front: 0.62, depth: 0.44, width: 0.70, top: 0.30, height: 0.42}
+
+# Kinds of objects: a cylinder or a box, with a printed checker label (grey-level corners
+# for SUSAN). `pool` bodies of each kind are built into the loop; a scene uses as many as it
+# needs, the others are parked behind the robot. `mass` is an obstacle's (heavy: it stands
+# firm when brushed); the goal's mass is goal.mass.
+kinds:
+- name: goal_can
+  shape: cylinder
+  radius: 0.03
+  height: 0.12
+  mass: 2.0
+  colour: [0.35, 0.55, 0.90, 1.0]
+  label_dark: [0.05, 0.05, 0.05, 1.0]
+  label_bright: [0.97, 0.97, 0.95, 1.0]
+  label: [0.025, 0.095]
+  pool: 1
+- name: can
+  shape: cylinder
+  radius: 0.03
+  height: 0.12
+  mass: 2.0
+  colour: [0.92, 0.78, 0.20, 1.0]
+  label_dark: [0.05, 0.05, 0.05, 1.0]
+  label_bright: [0.97, 0.97, 0.95, 1.0]
+  label: [0.025, 0.095]
+  pool: 2
+- name: bottle
+  shape: cylinder
+  radius: 0.033
+  height: 0.17
+  neck: [0.013, 0.08]
+  mass: 2.0
+  colour: [0.30, 0.62, 0.30, 1.0]
+  label_dark: [0.05, 0.05, 0.05, 1.0]
+  label_bright: [0.95, 0.92, 0.75, 1.0]
+  label: [0.04, 0.13]
+  pool: 1
+- name: carton
+  shape: box
+  size: [0.07, 0.05]
+  height: 0.15
+  mass: 2.0
+  colour: [0.85, 0.35, 0.30, 1.0]
+  label_dark: [0.05, 0.05, 0.05, 1.0]
+  label_bright: [0.97, 0.97, 0.95, 1.0]
+  label: [0.03, 0.12]
+  pool: 1
+
+# The object to fetch (the middle can of Fig. 25) and where it stands; its position is the
+# loop's task input. The tool centre point grasps it 75 mm above the shelf.
+goal: {kind: goal_can, position: [0.86, 0.0], yaw: 0.0, mass: 0.15, grasp_height: 0.075}
+
+# The obstacles of Fig. 25: a can on the left and a bottle on the right.
+obstacles:
+- {kind: can, position: [0.80, 0.15], yaw: 0.0}
+- {kind: bottle, position: [0.79, -0.15], yaw: 0.0}
+
+# Start of the tool centre point, the hand pointing into the refrigerator (+x).
+start: [0.56, 0.0, 0.375]
+
+navigation:
+  clearance: 0.07
+  inaccuracy: 0.01
+  approach: 0.12
+  step_length: 0.01
+  goal_tolerance: 0.008
+  approach_step: 0.004
+  grip_opening: 0.04
+  lift: 0.03
+  lift_step: 0.0005
+  goal_radius: 0.10
+  max_time: 30.0
+  max_wall: 0.0
+  noise_std: 1.0
+  reach_tolerance: 0.01
+
+# Random layouts of `kiel-drake evaluate fridge` (generator `flanking`: an obstacle on each
+# side in front of the goal, flanking the way in).
+layouts:
+  generator: flanking
+  goal_x: [0.84, 0.88]
+  goal_y: [-0.04, 0.04]
+  left_kind: can
+  right_kind: bottle
+  front: [0.02, 0.08]
+  side: [0.155, 0.21]
+  start_x: 0.56
+  start_y: [-0.10, 0.10]
+  start_dz: [0.0, 0.03]
+
+# Where unused pool bodies wait, held still, behind the robot (the next 0.25 m along -y).
+parking: [-0.9, 0.6, 0.1]

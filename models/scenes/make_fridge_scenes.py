@@ -1,13 +1,12 @@
-"""Writes the SDF files of the refrigerator behaviour (report §4.3, Fig. 25).
+"""Writes the SDF files of the refrigerator behaviour's static scene (report §4.3, Fig. 25).
 
-Run ``python models/scenes/make_fridge_scenes.py`` to regenerate ``dot_sheet.sdf``,
-``fridge.sdf``, ``drink_can.sdf``, ``goal_can.sdf`` and ``beer_bottle.sdf`` beside it.
-Visual-only elements (dots, label patches) carry no collision geometry.
+Run ``python models/scenes/make_fridge_scenes.py`` to regenerate ``dot_sheet.sdf`` and
+``fridge.sdf`` beside it. Visual-only elements (dots) carry no collision geometry. The
+objects on the shelf (cans, bottles, boxes with printed labels) are generated from the
+scenario's object kinds by ``kiel_drake.behaviors.fridge.objects``.
 """
 
 from pathlib import Path
-
-import numpy as np
 
 HERE = Path(__file__).resolve().parent
 DRAKE = 'xmlns:drake="http://drake.mit.edu"'
@@ -71,67 +70,6 @@ def fridge() -> str:
     return "".join(out)
 
 
-def _labels(radius, z0, z1, n_rows, rgba_dark, rgba_bright):
-    """Printed label: a checker band of dark and bright patches around the cylinder."""
-    out = []
-    n_around = 12
-    h = (z1 - z0) / n_rows
-    w = 2 * np.pi * radius / n_around
-    for r in range(n_rows):
-        for k in range(n_around):
-            a = 2 * np.pi * (k + 0.5) / n_around
-            rgba = rgba_dark if (r + k) % 2 == 0 else rgba_bright
-            x, y = (radius + 0.001) * np.cos(a), (radius + 0.001) * np.sin(a)
-            z = z0 + (r + 0.5) * h
-            out.append(_visual(f"label_{r}_{k}", f"{x:.5f} {y:.5f} {z:.4f} 0 0 {a:.5f}",
-                               f"<box><size>0.002 {0.98 * w:.4f} {0.98 * h:.4f}</size></box>",
-                               rgba))
-    return out
-
-
-def can(name: str, colour: str, static: bool) -> str:
-    radius, height = 0.03, 0.12
-    out = [f'<?xml version="1.0"?>\n<!-- Drink can ({radius * 2000:.0f} mm x {height * 1000:.0f}'
-           ' mm) with a printed label (dark/bright patches: grey-level corners for SUSAN). '
-           'Frame at the bottom centre. -->\n'
-           f'<sdf version="1.9">\n  <model name="{name}" {DRAKE}>\n    <link name="body">\n'
-           f'      <inertial><pose>0 0 {height / 2} 0 0 0</pose><mass>0.15</mass><inertia>'
-           '<ixx>2.2e-4</ixx><iyy>2.2e-4</iyy><izz>0.7e-4</izz><ixy>0</ixy><ixz>0</ixz>'
-           '<iyz>0</iyz></inertia></inertial>\n']
-    geo = f"<cylinder><radius>{radius}</radius><length>{height}</length></cylinder>"
-    out.append(_visual("tin", f"0 0 {height / 2} 0 0 0", geo, colour))
-    out += _labels(radius, 0.025, 0.095, 3, "0.05 0.05 0.05 1", "0.97 0.97 0.95 1")
-    out.append(f'      <collision name="tin"><pose>0 0 {height / 2} 0 0 0</pose><geometry>{geo}'
-               f'</geometry>\n        {HYDRO}\n      </collision>\n')
-    out.append("    </link>\n  </model>\n</sdf>\n")
-    del static
-    return "".join(out)
-
-
-def bottle() -> str:
-    radius, height, neck_r, neck_h = 0.033, 0.17, 0.013, 0.08
-    out = ['<?xml version="1.0"?>\n<!-- Beer bottle: body cylinder and neck, printed label. '
-           'Frame at the bottom centre. -->\n'
-           f'<sdf version="1.9">\n  <model name="beer_bottle" {DRAKE}>\n    <link name="body">\n'
-           '      <inertial><pose>0 0 0.1 0 0 0</pose><mass>0.5</mass><inertia><ixx>1.5e-3</ixx>'
-           '<iyy>1.5e-3</iyy><izz>2.7e-4</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia>'
-           '</inertial>\n']
-    body = f"<cylinder><radius>{radius}</radius><length>{height}</length></cylinder>"
-    neck = f"<cylinder><radius>{neck_r}</radius><length>{neck_h}</length></cylinder>"
-    out.append(_visual("glass", f"0 0 {height / 2} 0 0 0", body, "0.30 0.62 0.30 1"))
-    out.append(_visual("neck", f"0 0 {height + neck_h / 2} 0 0 0", neck, "0.30 0.62 0.30 1"))
-    out += _labels(radius, 0.04, 0.13, 3, "0.05 0.05 0.05 1", "0.95 0.92 0.75 1")
-    for nm, pose, geo in (("glass", f"0 0 {height / 2} 0 0 0", body),
-                          ("neck", f"0 0 {height + neck_h / 2} 0 0 0", neck)):
-        out.append(f'      <collision name="{nm}"><pose>{pose}</pose><geometry>{geo}'
-                   f'</geometry>\n        {HYDRO}\n      </collision>\n')
-    out.append("    </link>\n  </model>\n</sdf>\n")
-    return "".join(out)
-
-
 if __name__ == "__main__":
     (HERE / "dot_sheet.sdf").write_text(dot_sheet())
     (HERE / "fridge.sdf").write_text(fridge())
-    (HERE / "drink_can.sdf").write_text(can("drink_can", "0.92 0.78 0.20 1", True))
-    (HERE / "goal_can.sdf").write_text(can("goal_can", "0.35 0.55 0.90 1", False))
-    (HERE / "beer_bottle.sdf").write_text(bottle())

@@ -64,15 +64,18 @@ def test_move_remove_and_add_models(spanner):
 
 
 def test_weld_and_free_body_poses():
-    fridge = load_scenario(default_scenario_path("fridge"))
-    moved = with_weld_pose(fridge, "can_left::body", [0.81, 0.12, 0.30])
+    box = "package://kiel_drake/scenes/obstacle_box.sdf"
+    fridge = with_model(load_scenario(default_scenario_path("refrigerator")), "block", box,
+                        weld_frame="box", translation=[0.80, 0.15, 0.32])
+    moved = with_weld_pose(fridge, "block::box", [0.81, 0.12, 0.32])
     weld = [d.add_weld for d in moved.directives
-            if d.add_weld is not None and d.add_weld.child == "can_left::body"][0]
-    assert np.allclose(weld.X_PC.translation, [0.81, 0.12, 0.30])
-    goal = with_free_body_pose(moved, "goal_can", "body", [0.85, 0.02, 0.3005])
-    pose = [d.add_model.default_free_body_pose["body"] for d in goal.directives
-            if d.add_model is not None and d.add_model.name == "goal_can"][0]
-    assert np.allclose(pose.translation, [0.85, 0.02, 0.3005]) and pose.base_frame == "world"
+            if d.add_weld is not None and d.add_weld.child == "block::box"][0]
+    assert np.allclose(weld.X_PC.translation, [0.81, 0.12, 0.32])
+    loose = with_model(moved, "loose", box, free_body="box", translation=[0.9, 0.0, 0.32])
+    goal = with_free_body_pose(loose, "loose", "box", [0.85, 0.02, 0.3165])
+    pose = [d.add_model.default_free_body_pose["box"] for d in goal.directives
+            if d.add_model is not None and d.add_model.name == "loose"][0]
+    assert np.allclose(pose.translation, [0.85, 0.02, 0.3165]) and pose.base_frame == "world"
     with pytest.raises(ValueError, match="no weld"):
         with_weld_pose(fridge, "nothing::body", [0, 0, 0])
 

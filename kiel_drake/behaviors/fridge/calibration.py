@@ -48,6 +48,10 @@ __all__ = [
     "X_FC",
     "K_NOMINAL",
     "make_grey_camera",
+    "camera_pose",
+    "q_for_camera_down",
+    "SHEET_ORIGIN",
+    "SHEET_PITCH",
     "KinematicRenderer",
     "CalibrationSequence",
     "record_calibration",
@@ -73,7 +77,12 @@ _Q_DOWN = np.array([0.0, 0.3, 1.5, 0.0, 1.3, 0.0])
 
 
 def make_grey_camera(seed: int = 0, noise_std: float = 1.0) -> GreyCamera:
-    """The wide-angle eye-in-hand camera model (§4.3: 4.2 mm lens, barrel distortion)."""
+    """The wide-angle eye-in-hand camera model (§4.3: 4.2 mm lens, barrel distortion).
+
+    (The closed loop uses ``noise_std=0`` here and adds the noise with
+    :class:`~kiel_drake.systems.navigation.SeededImageNoise`, whose noise is a function of
+    the Context: GreyCamera's generator lives in the system object.)
+    """
     return GreyCamera(
         width=IMAGE_SIZE, height=IMAGE_SIZE, focal=FOCAL, k1=K1, k2=K2, noise_std=noise_std,
         seed=seed, source_size=(RENDER_SIZE, RENDER_SIZE), supersample=2,
@@ -108,7 +117,7 @@ def camera_pose(q: np.ndarray) -> RigidTransform:
     return forward_kinematics(q) @ X_FC
 
 
-def _q_for_camera_down(p_camera: np.ndarray) -> np.ndarray:
+def q_for_camera_down(p_camera: np.ndarray) -> np.ndarray:
     """Joint angles putting the camera at ``p_camera``, looking straight down."""
     R_WF = RotationMatrix.MakeXRotation(np.pi)
     p_flange = np.asarray(p_camera) - R_WF.matrix() @ X_FC.translation()
@@ -158,7 +167,7 @@ def record_calibration(
     heights = start + step * np.arange(n_steps + 1)
     seq = CalibrationSequence(heights=heights)
     for h in heights:
-        q = _q_for_camera_down([SHEET_ORIGIN[0] + offset[0], SHEET_ORIGIN[1] + offset[1],
+        q = q_for_camera_down([SHEET_ORIGIN[0] + offset[0], SHEET_ORIGIN[1] + offset[1],
                                 SHEET_ORIGIN[2] + h])
         img = r.image(q)
         X_WC = camera_pose(q)  # from the joint angles (forward kinematics), not the renderer

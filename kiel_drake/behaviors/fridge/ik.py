@@ -20,18 +20,12 @@ from functools import cache
 import numpy as np
 from pydrake.math import RotationMatrix
 
-from kiel_drake.learning.ik_mixture import IKMixture
+from kiel_drake.learning.ik_mixture import IKMixture, ik_accuracy_rows
 from kiel_drake.robot.kinematics import (
     UnreachablePoseError,
     inverse_kinematics,
 )
-from kiel_drake.robot.tool_point import (
-    R_WF_HORIZONTAL,
-    arm_segments,
-    flange_pose_for_tcp,
-    tcp_position,
-    tcp_positions,
-)
+from kiel_drake.robot.tool_point import R_WF_HORIZONTAL, flange_pose_for_tcp, tcp_positions
 
 __all__ = [
     "R_WF_APPROACH",
@@ -39,15 +33,12 @@ __all__ = [
     "WORKSPACE_LO",
     "WORKSPACE_HI",
     "LINK_DIAMETERS",
-    "flange_pose_for_tcp",
     "analytic_ik",
-    "tcp_position",
-    "tcp_positions",
+    "reachable",
     "ik_samples",
     "train_ik",
     "drake_ik",
     "ik_benchmark_rows",
-    "arm_segments",
 ]
 
 #: Flange rotation of the horizontal approach (tool axis = world +x).
@@ -146,22 +137,11 @@ def drake_ik(targets: np.ndarray, q_guess: np.ndarray | None = None) -> tuple[np
 
 def ik_benchmark_rows(seed: int = 0, n_compare: int = 200) -> list[dict]:
     """IK mixture on the RX90 (accuracy, speed) and Drake's IK on the same targets (§4.4)."""
-    from kiel_drake.benchmarks import rbf as rbf_bench
-
     P, Q = ik_samples(12000, seed)
     Pt, Qt = ik_samples(1000, seed + 1, shrink=0.01)
-    rows = rbf_bench._ik_rows(
-        seed,
-        {
-            "positions": P,
-            "joints": Q,
-            "fk": tcp_positions,
-            "test_positions": Pt,
-            "test_joints": Qt,
-            "fit_kwargs": {"n_slices": 16, "n_centres": 60},
-            "name": "RX90 analytic, horizontal approach",
-        },
-    )
+    rows = ik_accuracy_rows(P, Q, tcp_positions, test_positions=Pt, test_joints=Qt,
+                            fit_kwargs={"n_slices": 16, "n_centres": 60},
+                            name="RX90 analytic, horizontal approach", seed=seed)
     ik = IKMixture.fit(P, Q, n_slices=16, n_centres=60, seed=seed)
     targets = Pt[:n_compare]
     t0 = time.perf_counter()

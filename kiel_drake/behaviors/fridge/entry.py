@@ -1,0 +1,245 @@
+"""Entry points of the refrigerator behaviour for the registry: run, evaluate, bench, targets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kiel_drake.behaviors.description import (
+    Behaviour,
+    Evaluation,
+    Metric,
+    Option,
+    RunOutcome,
+    Target,
+)
+from kiel_drake.behaviors.fridge import calibration, ik, scene
+from kiel_drake.behaviors.fridge.episode import FridgeLoop
+from kiel_drake.behaviors.fridge.figures import write_figures
+from kiel_drake.behaviors.fridge.knowledge import FridgeKnowledge, prepare
+from kiel_drake.behaviors.fridge.measurement import FridgeResult
+from kiel_drake.behaviors.fridge.scene import load_fridge_scenario
+from kiel_drake.behaviors.fridge.schema import FridgeScenario
+
+__all__ = ["BEHAVIOUR", "run", "bench", "FridgeTrials", "trial_row", "summarise",
+           "prepare_knowledge", "make_runner"]
+
+#: Offsets (m) along y of the extra starts of the Fig. 29 paths, beside the run's start.
+FIGURE_START_OFFSETS = (-0.15, -0.08, 0.08, 0.15)
+
+
+def _knowledge_folder(out: Path, knowledge_dir: str | None) -> Path:
+    return Path(knowledge_dir) if knowledge_dir else Path(out) / "knowledge"
+
+
+def prepare_knowledge(out: Path, *, scenario: FridgeScenario, seed: int = 0, log=print,
+                      knowledge_dir: str | None = None, relearn: bool = False
+                      ) -> FridgeKnowledge:
+    """The HME and the IK mixture, loaded from ``knowledge_dir`` (default ``OUT/knowledge``)
+    or learned and saved there."""
+    return prepare(_knowledge_folder(out, knowledge_dir), seed=seed, relearn=relearn, log=log)
+
+
+def _episode_row(result: FridgeResult) -> dict[str, Any]:
+    return {
+        "reached_1cm": result.reached,
+        "goal_err_mm": result.goal_error_mm,
+        "min_clearance_mm": result.min_clearance_mm,
+        "clearance_pair": result.clearance_pair,
+        "object_clearance_mm": result.object_clearance_mm,
+        "path_ratio": result.path_ratio,
+        "lifted": result.lifted,
+        "goal_rise_mm": result.goal_rise_mm,
+        "obstacle_points": result.obstacle_points,
+        "repellers": result.repellers,
+        "virtual": result.virtual_repellers,
+        "occupied_conflict": result.occupied_conflict,
+        "phase": result.phase,
+        "sim_s": result.sim_time,
+        "wall_s": result.wall_time,
+        "reset_s": result.reset_time,
+    }
+
+
+def run(out: Path, *, scenario: FridgeScenario, seed: int = 0, meshcat=None, log=print,
+        knowledge_dir: str | None = None, relearn: bool = False) -> RunOutcome:
+    """Learn (or load), run the scenario's refrigerator scene once, write the figures."""
+    out = Path(out)
+    arrangement = scene.scenario_arrangement(scenario)
+    knowledge = prepare_knowledge(out, scenario=scenario, seed=seed, log=log,
+                                  knowledge_dir=knowledge_dir, relearn=relearn)
+    loop = FridgeLoop(scenario, knowledge, meshcat=meshcat)
+    loop.check(arrangement)
+    result = loop.run(arrangement, seed=seed)
+    log(f"episode: {result.phase} after {result.sim_time:.1f} s simulated, "
+        f"{result.wall_time:.1f} s wall (loop built in {loop.build_time:.2f} s, reset "
+        f"{result.reset_time:.2f} s)" + (f"; {result.message}" if result.message else ""))
+    start = np.asarray(arrangement.start, dtype=float)
+    starts = [start + [0.0, dy, 0.0] for dy in FIGURE_START_OFFSETS]
+    figures = write_figures(out, scenario, result, starts)
+    values = {
+        "reached": result.reached,
+        "collision_free": not result.collided,
+        "goal_error_mm": result.goal_error_mm,
+        "min_clearance_mm": result.min_clearance_mm,
+        "object_clearance_mm": result.object_clearance_mm,
+        "path_ratio": result.path_ratio,
+        "lifted": result.lifted,
+        "obstacle_points": result.obstacle_points,
+        "repellers": result.repellers,
+        "wall_s": result.wall_time,
+    }
+    objects = [{"model": p.model, "role": p.role, "kind": p.kind, "x": p.x, "y": p.y, "z": p.z,
+                "tilt_deg": p.tilt_deg, "shift_mm": p.shift_mm} for p in result.final_poses]
+    return RunOutcome(values=values, figures=figures,
+                      tables={"episode": [_episode_row(result)],
+                              "objects at the end (ground truth)": objects},
+                      results=[result])
+
+
+# --------------------------------------------------------------------------- evaluation
+def trial_row(scenario: FridgeScenario, result: FridgeResult) -> dict[str, Any]:
+    """The flat row of one trial: seed, success, reason, the scene, the errors."""
+    a = result.arrangement
+    row: dict[str, Any] = {"seed": result.seed, "success": result.success,
+                           "reason": result.reason, "goal_x": a.goal.x, "goal_y": a.goal.y,
+                           "start_y": a.start[1], "start_z": a.start[2]}
+    for k, offset in enumerate(scene.line_offsets(scenario, a), start=1):
+        row[f"o{k}_offset_mm"] = 1000.0 * offset
+    row.update({
+        "reached": result.reached,
+        "collided": result.collided,
+        "goal_err_mm": result.goal_error_mm,
+        "min_clearance_mm": result.min_clearance_mm,
+        "object_clearance_mm": result.object_clearance_mm,
+        "path_ratio": result.path_ratio,
+        "lifted": result.lifted,
+        "obstacle_points": result.obstacle_points,
+        "repellers": result.repellers,
+        "virtual": result.virtual_repellers,
+        "max_shift_mm": max((p.shift_mm for p in result.final_poses if p.role != "goal"),
+                            default=0.0),
+        "sim_s": result.sim_time,
+        "wall_s": result.wall_time,
+        "reset_s": result.reset_time,
+    })
+    return row
+
+
+class FridgeTrials:
+    """The loop built once; trial after trial over the scenario's random layouts."""
+
+    def __init__(self, scenario: FridgeScenario, knowledge: FridgeKnowledge) -> None:
+        self.scenario = scenario
+        self.loop = FridgeLoop(scenario, knowledge)
+
+    def run_trial(self, seed: int) -> dict[str, Any]:
+        arrangement = scene.random_arrangement(self.scenario, seed)
+        return trial_row(self.scenario, self.loop.run(arrangement, seed=seed))
+
+
+def make_runner(scenario: FridgeScenario, knowledge: FridgeKnowledge,
+                **options: Any) -> FridgeTrials:
+    """Build the loop once (the options only concern the knowledge, used by ``prepare``)."""
+    return FridgeTrials(scenario, knowledge)
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Reached, collisions, clearance, goal error, path ratio and times over trial rows."""
+    def values(key: str) -> np.ndarray:
+        return np.array([r[key] for r in rows if key in r], dtype=float)
+
+    def stat(fn, key: str) -> float:
+        v = values(key)
+        v = v[np.isfinite(v)]
+        return float(fn(v)) if v.size else float("nan")
+
+    n = len(rows)
+    return {
+        "trials": n,
+        "reached_fraction": float(np.mean([bool(r.get("reached")) for r in rows])) if n else 0.0,
+        "collisions": int(sum(bool(r.get("collided")) for r in rows)),
+        "success_fraction": float(np.mean([bool(r["success"]) for r in rows])) if n else 0.0,
+        "min_clearance_mm": stat(np.min, "min_clearance_mm"),
+        "min_object_clearance_mm": stat(np.min, "object_clearance_mm"),
+        "goal_error_mean_mm": stat(np.mean, "goal_err_mm"),
+        "path_ratio_mean": stat(np.mean, "path_ratio"),
+        "path_ratio_max": stat(np.max, "path_ratio"),
+        "lifted": int(sum(bool(r.get("lifted")) for r in rows)),
+        "wall_s_mean": stat(np.mean, "wall_s"),
+        "reset_s_mean": stat(np.mean, "reset_s"),
+    }
+
+
+def bench(*, seed: int = 0, trials: int = 1, log=print) -> list[dict[str, Any]]:
+    """IK mixture vs Drake IK on the RX90 (§4.4) and reconstruction on rendered images (§4.3)."""
+    log("IK mixture vs Drake InverseKinematics ...")
+    rows = ik.ik_benchmark_rows(seed)
+    log("HME on rendered dot-sheet images (held-out sequence) ...")
+    rec, _ = calibration.reconstruction_rows(seed)
+    return rows + rec
+
+
+_KNOWLEDGE_OPTIONS = (
+    Option(name="knowledge-dir", help="fridge: folder of the HME and IK mixture files (loaded "
+           "if both are there, else learned and saved there; default OUT/knowledge)"),
+    Option(name="relearn", help="fridge: calibrate and train again even if the knowledge "
+           "files exist", flag=True),
+)
+
+BEHAVIOUR = Behaviour(
+    name="fridge",
+    title="4. Navigating with RBF networks (refrigerator)",
+    section="chapter 4",
+    summary="eye-in-hand camera, HME reconstruction, IK mixture, force field into a "
+            "refrigerator",
+    load_scenario=load_fridge_scenario,
+    run=run,
+    metrics=(
+        Metric(key="reached", label="goal reached within 1 cm (grasp position)",
+               report="the goal can is approached (Fig. 25)", target=Target(op="==", bound=True)),
+        Metric(key="collision_free", label="no collision (min clearance > 0)",
+               report="obstacles bypassed", target=Target(op="==", bound=True)),
+        Metric(key="goal_error_mm", label="goal error at the grasp", unit="mm"),
+        Metric(key="min_clearance_mm", label="min clearance arm/hand (cabinet, obstacles)",
+               unit="mm"),
+        Metric(key="object_clearance_mm", label="min clearance from the obstacles", unit="mm"),
+        Metric(key="path_ratio", label="hand path / straight distance"),
+        Metric(key="lifted", label="goal grasped and lifted"),
+        Metric(key="obstacle_points", label="reconstructed obstacle points (Fig. 26)"),
+        Metric(key="repellers", label="repellers in the field (Fig. 29)"),
+        Metric(key="wall_s", label="wall time of the episode", unit="s"),
+    ),
+    options=_KNOWLEDGE_OPTIONS,
+    evaluation=Evaluation(
+        prepare=prepare_knowledge,
+        make_runner=make_runner,
+        summarise=summarise,
+        summary_metrics=(
+            Metric(key="trials", label="trials"),
+            Metric(key="reached_fraction", label="goal reached within 1 cm",
+                   target=Target(op=">=", bound=0.95)),
+            Metric(key="collisions", label="trials with a collision",
+                   target=Target(op="==", bound=0)),
+            Metric(key="success_fraction", label="reached without collision"),
+            Metric(key="min_clearance_mm", label="min clearance (all trials)", unit="mm"),
+            Metric(key="min_object_clearance_mm", label="min clearance from obstacles",
+                   unit="mm"),
+            Metric(key="goal_error_mean_mm", label="goal error (mean)", unit="mm"),
+            Metric(key="path_ratio_mean", label="path ratio (mean)"),
+            Metric(key="path_ratio_max", label="path ratio (max)"),
+            Metric(key="lifted", label="goals lifted"),
+            Metric(key="wall_s_mean", label="wall time per trial (mean)", unit="s"),
+            Metric(key="reset_s_mean", label="reset of the built loop per trial (mean)",
+                   unit="s"),
+        ),
+        scene_columns=("goal_x", "goal_y", "start_y", "start_z", "o1_offset_mm",
+                       "o2_offset_mm"),
+        error_columns=("goal_err_mm", "min_clearance_mm", "object_clearance_mm"),
+        default_trials=20,
+    ),
+    bench=bench,
+    bench_summary="IK mixture vs Drake IK on the RX90; HME reconstruction on rendered images",
+)

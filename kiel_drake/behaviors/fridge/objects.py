@@ -1,0 +1,202 @@
+"""The objects on the shelf as Drake models: labelled cylinders and boxes, a pool per kind.
+
+:func:`object_sdf` writes the SDFormat text of an :class:`~.scene.ObjectKind`: a cylinder
+(optionally with a neck, e.g. a bottle) or a box, its collision geometry compliant
+hydroelastic, with a printed label — a checker band of thin dark and bright patches (visual
+only) whose grey-level corners the SUSAN detector finds (§4.2, Fig. 25). The text is written
+once into a cache folder named by its content hash (Drake's model directives take a file
+URL) and referenced as ``file://``.
+
+:func:`station_scenario` adds :func:`pool_models` — ``kind.pool`` free bodies per kind,
+named ``<kind>_<k>`` — to the station, each parked at :func:`parking_position`; the loop puts
+the ones a trial needs on the shelf (see :mod:`.episode`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from kiel_drake.behaviors.fridge.scene import Arrangement, Placement
+from kiel_drake.behaviors.fridge.schema import FridgeScenario, ObjectKind
+from kiel_drake.io import write_text
+from kiel_drake.robot.scenario_edit import with_model
+from kiel_drake.robot.station import Scenario
+
+__all__ = ["object_sdf", "model_url", "pool_models", "parking_position", "assign_pool",
+           "placed_pose", "station_scenario", "BODY"]
+
+#: Name of the one body (link) of every object model.
+BODY = "body"
+
+_HYDRO = """<drake:proximity_properties>
+          <drake:compliant_hydroelastic/>
+          <drake:mesh_resolution_hint>0.02</drake:mesh_resolution_hint>
+          <drake:hydroelastic_modulus>1.0e7</drake:hydroelastic_modulus>
+          <drake:mu_dynamic>0.8</drake:mu_dynamic>
+          <drake:mu_static>0.8</drake:mu_static>
+          <drake:hunt_crossley_dissipation>3.0</drake:hunt_crossley_dissipation>
+        </drake:proximity_properties>"""
+
+
+def _rgba(values) -> str:
+    return " ".join(f"{float(v):.4g}" for v in values)
+
+
+def _visual(name: str, pose: str, geometry: str, rgba) -> str:
+    return (f'      <visual name="{name}"><pose>{pose}</pose><geometry>{geometry}</geometry>'
+            f'<material><diffuse>{_rgba(rgba)}</diffuse></material></visual>\n')
+
+
+def _collision(name: str, pose: str, geometry: str) -> str:
+    return (f'      <collision name="{name}"><pose>{pose}</pose><geometry>{geometry}'
+            f'</geometry>\n        {_HYDRO}\n      </collision>\n')
+
+
+def _cylinder_labels(kind: ObjectKind) -> list[str]:
+    """Checker patches around the cylinder: 12 around, 3 rows over the label band."""
+    out, n_around, n_rows = [], 12, 3
+    z0, z1 = kind.label
+    h = (z1 - z0) / n_rows
+    w = 2.0 * np.pi * kind.radius / n_around
+    for r in range(n_rows):
+        for k in range(n_around):
+            a = 2.0 * np.pi * (k + 0.5) / n_around
+            rgba = kind.label_dark if (r + k) % 2 == 0 else kind.label_bright
+            x, y = (kind.radius + 0.001) * np.cos(a), (kind.radius + 0.001) * np.sin(a)
+            out.append(_visual(f"label_{r}_{k}", f"{x:.5f} {y:.5f} {z0 + (r + 0.5) * h:.4f} "
+                               f"0 0 {a:.5f}", f"<box><size>0.002 {0.98 * w:.4f} {0.98 * h:.4f}"
+                               "</size></box>", rgba))
+    return out
+
+
+def _box_labels(kind: ObjectKind) -> list[str]:
+    """Checker patches on the four side faces, about 16 mm wide, 3 rows over the band."""
+    out, n_rows = [], 3
+    sx, sy = kind.size
+    z0, z1 = kind.label
+    h = (z1 - z0) / n_rows
+    faces = ((0.5 * sx + 0.001, 0.0, 0.0, sy), (-0.5 * sx - 0.001, 0.0, np.pi, sy),
+             (0.0, 0.5 * sy + 0.001, 0.5 * np.pi, sx), (0.0, -0.5 * sy - 0.001, -0.5 * np.pi, sx))
+    for f, (cx, cy, yaw, width) in enumerate(faces):
+        n = max(2, int(round(width / 0.016)))
+        w = width / n
+        tangent = np.array([-np.sin(yaw), np.cos(yaw)])
+        for r in range(n_rows):
+            for k in range(n):
+                rgba = kind.label_dark if (r + k + f) % 2 == 0 else kind.label_bright
+                x, y = np.array([cx, cy]) + (k + 0.5 - 0.5 * n) * w * tangent
+                out.append(_visual(f"label_{f}_{r}_{k}", f"{x:.5f} {y:.5f} "
+                                   f"{z0 + (r + 0.5) * h:.4f} 0 0 {yaw:.5f}",
+                                   f"<box><size>0.002 {0.98 * w:.4f} {0.98 * h:.4f}</size>"
+                                   "</box>", rgba))
+    return out
+
+
+def object_sdf(kind: ObjectKind) -> str:
+    """SDFormat text of a model of ``kind``: one body :data:`BODY`, frame at the bottom
+    centre, its mass ``kind.mass`` (a solid of uniform density)."""
+    m, height = float(kind.mass), float(kind.height)
+    if kind.shape == "cylinder":
+        r = float(kind.radius)
+        ixx, izz = m * (3 * r * r + height * height) / 12.0, 0.5 * m * r * r
+        iyy = ixx
+        body = f"<cylinder><radius>{r}</radius><length>{height}</length></cylinder>"
+        labels = _cylinder_labels(kind)
+    else:
+        sx, sy = (float(v) for v in kind.size)
+        ixx = m * (sy * sy + height * height) / 12.0
+        iyy = m * (sx * sx + height * height) / 12.0
+        izz = m * (sx * sx + sy * sy) / 12.0
+        body = f"<box><size>{sx} {sy} {height}</size></box>"
+        labels = _box_labels(kind)
+    pose = f"0 0 {height / 2} 0 0 0"
+    parts = [f'<?xml version="1.0"?>\n<!-- {kind.name}: {kind.shape}, generated by '
+             'kiel_drake.behaviors.fridge.objects (label patches are visual only). -->\n'
+             f'<sdf version="1.9">\n  <model name="{kind.name}" '
+             f'xmlns:drake="http://drake.mit.edu">\n    <link name="{BODY}">\n'
+             f'      <inertial><pose>{pose}</pose><mass>{m}</mass><inertia><ixx>{ixx:.6g}</ixx>'
+             f'<iyy>{iyy:.6g}</iyy><izz>{izz:.6g}</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz>'
+             '</inertia></inertial>\n',
+             _visual("body", pose, body, kind.colour), *labels, _collision("body", pose, body)]
+    if kind.shape == "cylinder" and kind.neck:
+        neck_r, neck_h = (float(v) for v in kind.neck)
+        neck = f"<cylinder><radius>{neck_r}</radius><length>{neck_h}</length></cylinder>"
+        neck_pose = f"0 0 {height + neck_h / 2} 0 0 0"
+        parts += [_visual("neck", neck_pose, neck, kind.colour),
+                  _collision("neck", neck_pose, neck)]
+    parts.append("    </link>\n  </model>\n</sdf>\n")
+    return "".join(parts)
+
+
+def model_url(kind: ObjectKind) -> str:
+    """A ``file://`` URL of the kind's SDF, written once into a cache folder (by hash)."""
+    text = object_sdf(kind)
+    digest = hashlib.sha1(text.encode("utf-8")).hexdigest()[:16]
+    path = Path(tempfile.gettempdir()) / "kiel_drake_models" / f"{kind.name}_{digest}.sdf"
+    if not path.is_file() or path.read_text(encoding="utf-8") != text:
+        write_text(path, text)
+    return path.resolve().as_uri()
+
+
+def pool_models(scenario: FridgeScenario) -> list[tuple[str, str]]:
+    """(kind name, model name) of every pool body, kind by kind: ``can_0``, ``can_1``, ..."""
+    return [(kind.name, f"{kind.name}_{k}") for kind in scenario.kinds
+            for k in range(int(kind.pool))]
+
+
+def parking_position(scenario: FridgeScenario, index: int) -> np.ndarray:
+    """Where pool body ``index`` waits when a trial does not use it (behind the robot)."""
+    return np.asarray(scenario.parking, dtype=float) - [0.0, 0.25 * int(index), 0.0]
+
+
+def assign_pool(scenario: FridgeScenario, arrangement: Arrangement
+                ) -> dict[str, tuple[str, Placement] | None]:
+    """Which pool body stands where: model name → (role, placement), or ``None`` (parked).
+
+    The goal takes the first free body of its kind, the obstacles the next ones in order;
+    ``role`` is ``"goal"`` or ``"obstacles[i]"``. Raises ``ValueError`` when a kind's pool is
+    too small.
+    """
+    free: dict[str, list[str]] = {}
+    for kind, model in pool_models(scenario):
+        free.setdefault(kind, []).append(model)
+    out: dict[str, tuple[str, Placement] | None] = {m: None for _, m in pool_models(scenario)}
+    wanted = [("goal", arrangement.goal)] + [(f"obstacles[{i}]", o)
+                                             for i, o in enumerate(arrangement.obstacles)]
+    for role, placement in wanted:
+        models = free.get(placement.kind, [])
+        if not models:
+            raise ValueError(f"{role}: no free '{placement.kind}' body left in the pool (pools: "
+                             + ", ".join(f"{k.name} {k.pool}" for k in scenario.kinds) + ")")
+        out[models.pop(0)] = (role, placement)
+    return out
+
+
+def placed_pose(scenario: FridgeScenario, placement: Placement) -> tuple[np.ndarray, float]:
+    """(translation, yaw) of a body standing at ``placement``: 0.5 mm above the shelf (it
+    settles onto it)."""
+    return np.array([placement.x, placement.y, scenario.shelf.top + 0.0005]), placement.yaw
+
+
+def station_scenario(scenario: FridgeScenario, arrangement: Arrangement | None = None
+                     ) -> Scenario:
+    """The station with every pool body added as a free body: at its place in
+    ``arrangement`` when given (e.g. to render or check a scene without the loop), parked
+    otherwise."""
+    station = scenario.station
+    kinds = {k.name: k for k in scenario.kinds}
+    where = assign_pool(scenario, arrangement) if arrangement is not None else {}
+    for index, (kind, model) in enumerate(pool_models(scenario)):
+        placed = where.get(model)
+        if placed is None:
+            translation, rpy = parking_position(scenario, index), None
+        else:
+            translation, yaw = placed_pose(scenario, placed[1])
+            rpy = [0.0, 0.0, float(np.degrees(yaw))]
+        station = with_model(station, model, model_url(kinds[kind]), free_body=BODY,
+                             translation=translation, rpy_deg=rpy)
+    return station
