@@ -225,7 +225,8 @@ class RBFInverseKinematics(LeafSystem):
             raise TypeError("ik must be a trained IKMixture")
         self._ik = ik
         self.DeclareVectorInputPort("hand_position", 3)
-        self.DeclareVectorOutputPort("rx90.position", ik.n_joints, self._calc)
+        self.DeclareVectorOutputPort("rx90.position", ik.n_joints, self._calc,
+                                     {self.all_input_ports_ticket()})
 
     def _calc(self, context, output: BasicVector) -> None:
         p = np.asarray(self.get_input_port(0).Eval(context), dtype=float)

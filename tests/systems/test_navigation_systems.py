@@ -1,20 +1,33 @@
-"""ObstacleDetector, RBFInverseKinematics, RBFNavigator (report §4.2–4.5) on small problems."""
+"""ObstacleDetector, RBFInverseKinematics, RBFNavigator, SeededImageNoise (report §4.2–4.5).
+
+Small problems: a stand-in arm that follows its command exactly, fixed obstacle points,
+scripted images. Each stateful system is run twice from two fresh contexts and again in one
+context after ``SetDefaultContext``: the outputs must be identical (all state in the Context).
+"""
 
 import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
 
-from kiel_drake.behaviors import fridge_calibration as fcal
-from kiel_drake.behaviors import fridge_ik as fik
+from kiel_drake.behaviors.fridge import calibration as fcal
+from kiel_drake.behaviors.fridge import ik as fik
+from kiel_drake.behaviors.fridge import objects, scene
 from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import ForceField, Navigator
+from kiel_drake.robot.tool_point import tcp_position
 from kiel_drake.systems.navigation import (
+    ObstacleDetector,
     ObstacleObservation,
     RBFInverseKinematics,
     RBFNavigator,
+    SeededImageNoise,
     detect_obstacles,
 )
+
+BOUNDS = (fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005)
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +43,7 @@ def test_rbf_inverse_kinematics_matches_analytic(ik):
     system.get_input_port().FixValue(context, p)
     q = system.get_output_port().Eval(context)
     assert np.degrees(np.abs(q - fik.analytic_ik(p))).max() < 1.5
-    assert np.linalg.norm(fik.tcp_position(q) - p) < 0.006
+    assert np.linalg.norm(tcp_position(q) - p) < 0.006
 
 
 def test_rbf_inverse_kinematics_refuses_goal_outside_workspace(ik):
@@ -41,112 +54,142 @@ def test_rbf_inverse_kinematics_refuses_goal_outside_workspace(ik):
         system.get_output_port().Eval(context)
 
 
-class _PerfectArm(LeafSystem):
-    """Test stand-in for the station: the measured state is the commanded joints, at rest."""
+class _FollowingArm(LeafSystem):
+    """Test stand-in for the station: the measured joints follow the command every 10 ms
+    (discrete state, no direct feedthrough), at rest."""
 
     def __init__(self):
         super().__init__()
         self.DeclareVectorInputPort("q", 6)
-        self.DeclareVectorOutputPort("state", 12, self._calc, {self.all_input_ports_ticket()})
+        self._q = self.DeclareDiscreteState(6)
+        self.DeclarePeriodicDiscreteUpdateEvent(0.01, 0.0, self._follow)
+        self.DeclareVectorOutputPort("state", 12, self._calc, {self.all_state_ticket()})
+
+    def set_q(self, context, q):
+        context.SetDiscreteState(0, np.asarray(q, dtype=float))
+
+    def _follow(self, context, discrete_state):
+        discrete_state.set_value(0, self.get_input_port().Eval(context))
 
     def _calc(self, context, output: BasicVector):
-        output.SetFromVector(np.concatenate([self.get_input_port().Eval(context), np.zeros(6)]))
+        output.SetFromVector(np.concatenate([context.get_discrete_state(0).value(), np.zeros(6)]))
 
 
-def _navigation_diagram(ik, goal, start, observation):
+def _navigation_diagram(ik, goal, observation, **kwargs):
     builder = DiagramBuilder()
-    nav = Navigator(ForceField(goal, clearance=0.06), step_length=0.01, goal_tolerance=0.004)
-    navigator = builder.AddSystem(RBFNavigator(
-        nav, fik.tcp_position, start=start,
-        bounds=(fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005)))
+    nav = Navigator(ForceField(goal, clearance=0.06), step_length=0.01, goal_tolerance=0.004,
+                    seed=kwargs.pop("seed", 0))
+    navigator = builder.AddSystem(RBFNavigator(nav, tcp_position, bounds=BOUNDS, **kwargs))
     ik_sys = builder.AddSystem(RBFInverseKinematics(ik))
-    arm = builder.AddSystem(_PerfectArm())
+    arm = builder.AddSystem(_FollowingArm())
+    goal_source = builder.AddSystem(ConstantVectorSource(np.asarray(goal, dtype=float)))
     builder.Connect(navigator.GetOutputPort("hand_position"), ik_sys.get_input_port())
     builder.Connect(ik_sys.get_output_port(), arm.get_input_port())
     builder.Connect(arm.get_output_port(), navigator.GetInputPort("rx90.state"))
+    builder.Connect(goal_source.get_output_port(), navigator.GetInputPort("goal"))
     builder.ExportInput(navigator.GetInputPort("obstacles"), "obstacles")
     diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
+    return diagram, navigator, arm, observation
+
+
+def _start(diagram, arm, observation, start, context=None):
+    context = context if context is not None else diagram.CreateDefaultContext()
     diagram.GetInputPort("obstacles").FixValue(context, observation)
-    return diagram, context, navigator
+    arm.set_q(arm.GetMyMutableContextFromRoot(context), fik.analytic_ik(np.asarray(start)))
+    return context
+
+
+def _status(navigator, context):
+    return navigator.GetOutputPort("status").Eval(navigator.GetMyContextFromRoot(context))
 
 
 def test_navigator_goes_on_without_corners_and_reaches_goal(ik):
     """No corners in view (the detector never delivers a pair): navigation continues."""
     goal, start = np.array([0.80, 0.0, 0.40]), np.array([0.60, 0.05, 0.40])
-    diagram, context, navigator = _navigation_diagram(ik, goal, start, ObstacleObservation())
-    sim = Simulator(diagram, context)
-    sim.AdvanceTo(12.0)
-    status = navigator.GetOutputPort("status").Eval(navigator.GetMyContextFromRoot(context))
+    diagram, navigator, arm, obs = _navigation_diagram(ik, goal, ObstacleObservation())
+    context = _start(diagram, arm, obs, start)
+    Simulator(diagram, context).AdvanceTo(12.0)
+    status = _status(navigator, context)
     assert "sensing pair missed" in status.message
     assert status.phase in ("arrive", "grasp", "lift", "done")
     assert np.linalg.norm(np.array(status.path[-1]) - goal) < 0.005
+    # The navigator started where the arm stood (measured), not at a configured point.
+    assert np.linalg.norm(status.path[0] - start) < 0.004
+
+
+WALL = np.array([[0.70, y, z] for y in np.linspace(-0.03, 0.03, 4)
+                 for z in np.linspace(0.37, 0.43, 3)])
 
 
 def test_navigator_bypasses_known_obstacle(ik):
     goal, start = np.array([0.82, 0.0, 0.40]), np.array([0.58, 0.0, 0.40])
-    wall = np.array([[0.70, y, z] for y in np.linspace(-0.03, 0.03, 4)
-                     for z in np.linspace(0.37, 0.43, 3)])
-    obs = ObstacleObservation(points=wall, n_pairs=0)
-    diagram, context, navigator = _navigation_diagram(ik, goal, start, obs)
-    sim = Simulator(diagram, context)
-    sim.AdvanceTo(25.0)
-    status = navigator.GetOutputPort("status").Eval(navigator.GetMyContextFromRoot(context))
+    diagram, navigator, arm, obs = _navigation_diagram(
+        ik, goal, ObstacleObservation(points=WALL, n_pairs=0))
+    context = _start(diagram, arm, obs, start)
+    Simulator(diagram, context).AdvanceTo(25.0)
+    status = _status(navigator, context)
     path = np.array(status.path)
-    d = np.min(np.linalg.norm(path[:, None, :] - wall[None], axis=2))
+    d = np.min(np.linalg.norm(path[:, None, :] - WALL[None], axis=2))
     assert d > 0.04  # kept its distance from the obstacle points
     assert np.linalg.norm(path[-1] - goal) < 0.005
+    field = navigator.GetOutputPort("force_field").Eval(navigator.GetMyContextFromRoot(context))
+    assert len(field.repellers) >= len(WALL)
 
 
-@pytest.fixture(scope="module")
-def rendered_hme():
-    seq = fcal.record_calibration(n_steps=10)
-    return fcal.train_reconstructor(seq)
+def _run(diagram, navigator, arm, obs, start, t_end, context=None):
+    context = _start(diagram, arm, obs, start, context)
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    simulator.AdvanceTo(t_end)
+    status = _status(navigator, context)
+    field = navigator.GetOutputPort("force_field").Eval(navigator.GetMyContextFromRoot(context))
+    q = diagram.GetSubsystemContext(arm, context).get_discrete_state(0).value().copy()
+    return status, field, q
 
 
-def test_detect_obstacles_on_rendered_fridge(rendered_hme):
-    from kiel_drake.behaviors.fridge import default_layout, fridge_scenario
+def _same(a, b):
+    (sa, fa, qa), (sb, fb, qb) = a, b
+    assert sa.phase == sb.phase and sa.message == sb.message
+    assert np.array_equal(np.array(sa.path), np.array(sb.path))
+    assert np.array_equal(fa.repellers, fb.repellers)
+    assert np.array_equal(fa.virtual_repellers, fb.virtual_repellers)
+    assert np.array_equal(qa, qb)
 
-    layout = default_layout()
-    renderer = fcal.KinematicRenderer(scenario=fridge_scenario(layout))
-    start = np.asarray(layout.start)
-    q_near = fik.analytic_ik(start)
-    q_far = fik.analytic_ik(start - [0.05, 0.0, 0.0])
-    near, far = renderer.image(q_near), renderer.image(q_far)
-    corners, cam, world = detect_obstacles(near, far, rendered_hme, fcal.camera_pose(q_far))
-    assert corners.shape[0] > 20
-    assert world.shape[0] > 10
-    # Most points lie near the front surfaces of the three objects (or the cabinet).
-    objs = np.array([layout.goal, layout.can_left, layout.bottle])
-    dxy = np.min(np.linalg.norm(world[:, None, :2] - objs[None], axis=2), axis=1)
-    assert np.mean(dxy < 0.06) > 0.5
-    # An empty (uniform) image has no corners: an empty result, not an error.
-    blank = np.full_like(near, 128)
-    c2, cam2, w2 = detect_obstacles(blank, blank, rendered_hme, fcal.camera_pose(q_far))
-    assert c2.shape == (0, 2) and w2.shape == (0, 3)
+
+def test_navigator_state_lives_in_the_context(ik):
+    """Two fresh contexts and one reset context give identical runs: repellers, virtual
+    repellers, the nudge's random stream, the phase and the path all start over."""
+    goal, start = np.array([0.82, 0.0, 0.40]), np.array([0.58, 0.0, 0.40])
+    # A wall straight across the way: stalls, virtual repellers and seeded nudges happen.
+    diagram, navigator, arm, obs = _navigation_diagram(
+        ik, goal, ObstacleObservation(points=WALL, n_pairs=0), max_sensing=0, seed=3)
+    first = _run(diagram, navigator, arm, obs, start, 6.0)
+    assert len(first[1].repellers) > len(WALL)  # the run added repellers of its own
+    second = _run(diagram, navigator, arm, obs, start, 6.0)
+    _same(first, second)
+    context = diagram.CreateDefaultContext()
+    _run(diagram, navigator, arm, obs, start + [0.0, 0.05, 0.0], 6.0, context)  # other run
+    diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    _same(first, _run(diagram, navigator, arm, obs, start, 6.0, context))
+    # The seed of the nudge is state too: another seed in the context, another path.
+    diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    navigator.set_random_seed(navigator.GetMyMutableContextFromRoot(context), 11)
+    other = _run(diagram, navigator, arm, obs, start, 6.0, context)
+    assert len(other[0].path) == len(first[0].path)
+    assert not np.array_equal(np.array(other[0].path), np.array(first[0].path))
 
 
 def test_navigator_pre_goal_then_straight_approach(ik):
     """Field to a pre-goal in front of the goal, then straight in along +x, grasp, lift."""
     goal, start = np.array([0.80, 0.02, 0.40]), np.array([0.60, -0.04, 0.42])
-    pre = goal - np.array([0.10, 0.0, 0.0])
-    builder = DiagramBuilder()
-    nav = Navigator(ForceField(pre, clearance=0.06), step_length=0.01, goal_tolerance=0.004)
-    navigator = builder.AddSystem(RBFNavigator(
-        nav, fik.tcp_position, start=start, grasp_goal=goal, approach_step=0.005,
-        lift_step=0.002, lift=0.02, max_sensing=0,
-        bounds=(fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005)))
-    ik_sys = builder.AddSystem(RBFInverseKinematics(ik))
-    arm = builder.AddSystem(_PerfectArm())
-    builder.Connect(navigator.GetOutputPort("hand_position"), ik_sys.get_input_port())
-    builder.Connect(ik_sys.get_output_port(), arm.get_input_port())
-    builder.Connect(arm.get_output_port(), navigator.GetInputPort("rx90.state"))
-    builder.ExportInput(navigator.GetInputPort("obstacles"), "obstacles")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    diagram.GetInputPort("obstacles").FixValue(context, ObstacleObservation())
+    diagram, navigator, arm, obs = _navigation_diagram(
+        ik, goal, ObstacleObservation(), approach=0.10, approach_step=0.005, lift_step=0.002,
+        lift=0.02, max_sensing=0)
+    context = _start(diagram, arm, obs, start)
     Simulator(diagram, context).AdvanceTo(12.0)
-    status = navigator.GetOutputPort("status").Eval(navigator.GetMyContextFromRoot(context))
+    status = _status(navigator, context)
     assert status.phase == "done"
     path = np.array(status.path)
     assert np.linalg.norm(path[-1] - goal) < 1e-9  # the approach ends exactly at the goal
@@ -157,13 +200,125 @@ def test_navigator_pre_goal_then_straight_approach(ik):
     assert np.all(np.diff(tail[:, 0]) > 0)
     assert status.opening < 0.08  # closed for the grasp
     assert np.allclose(status.target, goal + [0.0, 0.0, 0.02])  # lifted
+    field = navigator.GetOutputPort("force_field").Eval(navigator.GetMyContextFromRoot(context))
+    assert np.allclose(field.goal, goal - [0.10, 0.0, 0.0])  # the field's goal: the pre-goal
 
 
-def test_navigator_rejects_bad_grasp_goal():
+def test_navigator_rejects_bad_arguments():
     nav = Navigator(ForceField(np.array([0.7, 0.0, 0.4])), step_length=0.01)
-    with pytest.raises(ValueError, match="grasp_goal"):
-        RBFNavigator(nav, fik.tcp_position, start=np.array([0.6, 0.0, 0.4]),
-                     grasp_goal=np.array([0.8, 0.0]))
     with pytest.raises(ValueError, match="approach_step"):
-        RBFNavigator(nav, fik.tcp_position, start=np.array([0.6, 0.0, 0.4]),
-                     approach_step=0.0)
+        RBFNavigator(nav, tcp_position, approach_step=0.0)
+    with pytest.raises(ValueError, match="approach"):
+        RBFNavigator(nav, tcp_position, approach=-0.1)
+    with pytest.raises(TypeError, match="Navigator"):
+        RBFNavigator(object(), tcp_position)
+    with pytest.raises(ValueError, match="3-D"):
+        RBFNavigator(Navigator(ForceField(np.zeros(2)), step_length=0.01), tcp_position)
+    system = RBFNavigator(nav, tcp_position)
+    with pytest.raises(ValueError, match="seed"):
+        system.set_random_seed(system.CreateDefaultContext(), -1)
+
+
+def test_seeded_image_noise_is_a_function_of_seed_and_time():
+    noise = SeededImageNoise(2.0, seed=5)
+    image = np.full((20, 30), 100, np.uint8)
+
+    def frame(seed, t):
+        context = noise.CreateDefaultContext()
+        noise.get_input_port().FixValue(context, AbstractValue.Make(image))
+        noise.set_seed(context, seed)
+        context.SetTime(t)
+        return noise.get_output_port().Eval(context).copy()
+
+    a = frame(5, 0.3)
+    assert a.shape == image.shape and a.dtype == np.uint8 and 1.0 < np.std(a.astype(float)) < 3
+    assert np.array_equal(a, frame(5, 0.3))
+    assert not np.array_equal(a, frame(5, 0.4))
+    assert not np.array_equal(a, frame(6, 0.3))
+    clean = SeededImageNoise(0.0)
+    assert np.array_equal(clean.get_output_port().Eval(_fixed(clean, image)), image)
+    with pytest.raises(ValueError, match="noise_std"):
+        SeededImageNoise(-1.0)
+
+
+def _fixed(system, image):
+    context = system.CreateDefaultContext()
+    system.get_input_port().FixValue(context, AbstractValue.Make(image))
+    return context
+
+
+@pytest.fixture(scope="module")
+def rendered_hme():
+    return fcal.train_reconstructor(fcal.record_calibration(n_steps=10))
+
+
+@pytest.fixture(scope="module")
+def fridge_images():
+    """Near and far eye-in-hand images of the default refrigerator scene (sensing pair)."""
+    scenario = scene.load_fridge_scenario()
+    arrangement = scene.scenario_arrangement(scenario)
+    renderer = fcal.KinematicRenderer(scenario=objects.station_scenario(scenario, arrangement))
+    start = np.asarray(arrangement.start)
+    q_near, q_far = fik.analytic_ik(start), fik.analytic_ik(start - [0.05, 0.0, 0.0])
+    return arrangement, q_near, q_far, renderer.image(q_near), renderer.image(q_far)
+
+
+def test_detect_obstacles_on_rendered_fridge(rendered_hme, fridge_images):
+    arrangement, _, q_far, near, far = fridge_images
+    corners, cam, world = detect_obstacles(near, far, rendered_hme, fcal.camera_pose(q_far))
+    assert corners.shape[0] > 20
+    assert world.shape[0] > 10
+    # Most points lie near the front surfaces of the three objects (or the cabinet).
+    objs = np.array([[p.x, p.y] for p in (arrangement.goal, *arrangement.obstacles)])
+    dxy = np.min(np.linalg.norm(world[:, None, :2] - objs[None], axis=2), axis=1)
+    assert np.mean(dxy < 0.06) > 0.5
+    # An empty (uniform) image has no corners: an empty result, not an error.
+    blank = np.full_like(near, 128)
+    c2, cam2, w2 = detect_obstacles(blank, blank, rendered_hme, fcal.camera_pose(q_far))
+    assert c2.shape == (0, 2) and w2.shape == (0, 3)
+
+
+class _ScriptedHandCamera(LeafSystem):
+    """Test stand-in: the near image and joints until t = 0.5 s, then the far ones."""
+
+    def __init__(self, near, far, q_near, q_far):
+        super().__init__()
+        self._frames = ((near, np.concatenate([q_near, np.zeros(6)])),
+                        (far, np.concatenate([q_far, np.zeros(6)])))
+        self.DeclareAbstractOutputPort(
+            "grey_image", lambda: AbstractValue.Make(np.zeros((1, 1), np.uint8)),
+            lambda c, out: out.set_value(self._frames[c.get_time() >= 0.5][0]),
+            {self.time_ticket()})
+        self.DeclareVectorOutputPort(
+            "rx90.state", 12,
+            lambda c, out: out.SetFromVector(self._frames[c.get_time() >= 0.5][1]),
+            {self.time_ticket()})
+
+
+def test_obstacle_detector_state_lives_in_the_context(rendered_hme, fridge_images):
+    _, q_near, q_far, near, far = fridge_images
+    builder = DiagramBuilder()
+    source = builder.AddSystem(_ScriptedHandCamera(near, far, q_near, q_far))
+    detector = builder.AddSystem(ObstacleDetector(rendered_hme, fcal.camera_pose))
+    builder.Connect(source.GetOutputPort("grey_image"), detector.GetInputPort("grey_image"))
+    builder.Connect(source.GetOutputPort("rx90.state"), detector.GetInputPort("rx90.state"))
+    diagram = builder.Build()
+
+    def run(context):
+        simulator = Simulator(diagram, context)
+        simulator.Initialize()
+        simulator.AdvanceTo(1.0)
+        return detector.GetOutputPort("obstacles").Eval(detector.GetMyContextFromRoot(context))
+
+    first = run(diagram.CreateDefaultContext())
+    assert first.n_pairs == 1 and first.points.shape[0] > 10 and first.first_near is not None
+    second = run(diagram.CreateDefaultContext())
+    context = diagram.CreateDefaultContext()
+    run(context)
+    diagram.SetDefaultContext(context)
+    context.SetTime(0.0)
+    third = run(context)
+    for other in (second, third):
+        assert other.n_pairs == first.n_pairs
+        assert np.array_equal(other.points, first.points)
+        assert np.array_equal(other.first_corners, first.first_corners)

@@ -76,16 +76,19 @@ SHEET_PITCH = 0.04
 _Q_DOWN = np.array([0.0, 0.3, 1.5, 0.0, 1.3, 0.0])
 
 
-def make_grey_camera(seed: int = 0, noise_std: float = 1.0) -> GreyCamera:
+def make_grey_camera(seed: int = 0, noise_std: float = 1.0, supersample: int = 2
+                     ) -> GreyCamera:
     """The wide-angle eye-in-hand camera model (§4.3: 4.2 mm lens, barrel distortion).
 
-    (The closed loop uses ``noise_std=0`` here and adds the noise with
+    The renderer draws ``supersample`` × :data:`RENDER_SIZE` pixels (the station's camera
+    must be that size, ``refrigerator.yaml``: 832 for 2). (The closed loop uses
+    ``noise_std=0`` here and adds the noise with
     :class:`~kiel_drake.systems.navigation.SeededImageNoise`, whose noise is a function of
     the Context: GreyCamera's generator lives in the system object.)
     """
     return GreyCamera(
         width=IMAGE_SIZE, height=IMAGE_SIZE, focal=FOCAL, k1=K1, k2=K2, noise_std=noise_std,
-        seed=seed, source_size=(RENDER_SIZE, RENDER_SIZE), supersample=2,
+        seed=seed, source_size=(RENDER_SIZE, RENDER_SIZE), supersample=supersample,
     )
 
 

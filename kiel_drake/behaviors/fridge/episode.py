@@ -79,7 +79,8 @@ class FridgeLoop:
         station = builder.AddNamedSystem(
             "station", build_station(objects.station_scenario(scenario), meshcat=meshcat))
         self._station, self._plant = station, station_plant(station)
-        grey = builder.AddNamedSystem("grey", calibration.make_grey_camera(0, noise_std=0.0))
+        grey = builder.AddNamedSystem("grey", calibration.make_grey_camera(
+            0, noise_std=0.0, supersample=int(scenario.camera_supersample)))
         self._noise = builder.AddNamedSystem("noise", SeededImageNoise(nav.noise_std))
         self._detector = builder.AddNamedSystem(
             "detector", ObstacleDetector(knowledge.hme, calibration.camera_pose))

@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from kiel_drake.behaviors.fridge.calibration import RENDER_SIZE
 from kiel_drake.behaviors.fridge.scene import Arrangement, Placement
 from kiel_drake.behaviors.fridge.schema import FridgeScenario, ObjectKind
 from kiel_drake.io import write_text
-from kiel_drake.robot.scenario_edit import with_model
+from kiel_drake.robot.scenario_edit import scaled_cameras, with_model
 from kiel_drake.robot.station import Scenario
 
 __all__ = ["object_sdf", "model_url", "pool_models", "parking_position", "assign_pool",
@@ -186,8 +187,9 @@ def station_scenario(scenario: FridgeScenario, arrangement: Arrangement | None =
                      ) -> Scenario:
     """The station with every pool body added as a free body: at its place in
     ``arrangement`` when given (e.g. to render or check a scene without the loop), parked
-    otherwise."""
-    station = scenario.station
+    otherwise; the hand camera sized for ``camera_supersample``."""
+    station = scaled_cameras(scenario.station, RENDER_SIZE * int(scenario.camera_supersample),
+                             names=["hand"])
     kinds = {k.name: k for k in scenario.kinds}
     where = assign_pool(scenario, arrangement) if arrangement is not None else {}
     for index, (kind, model) in enumerate(pool_models(scenario)):

@@ -190,6 +190,10 @@ class FridgeScenario:
     navigation: Navigation = field(default_factory=Navigation)
     #: The random layouts of ``evaluate``.
     layouts: Layouts = field(default_factory=Layouts)
+    #: The eye-in-hand camera renders this many times the 416 px source size and averages it
+    #: down (anti-aliasing, sub-pixel corners; the station's camera is scaled to match):
+    #: 2 as calibrated, 1 renders 4x fewer pixels (fast tests).
+    camera_supersample: int = 2
     #: Where unused pool bodies wait (m): the first at this point, the next ones 0.25 m
     #: apart along −y, held still (joint locked) behind the robot, out of the camera's view.
     parking: list[float] = field(default_factory=lambda: [-0.9, 0.6, 0.1])
@@ -226,6 +230,9 @@ class FridgeScenario:
                                 "positive")
         if len(self.start) != 3:
             raise ScenarioError(f"{where}: field 'start': expected [x, y, z], got {self.start}")
+        if self.camera_supersample not in (1, 2, 3, 4):
+            raise ScenarioError(f"{where}: field 'camera_supersample': 1, 2, 3 or 4, got "
+                                f"{self.camera_supersample}")
         if len(self.parking) != 3:
             raise ScenarioError(f"{where}: field 'parking': expected [x, y, z], got "
                                 f"{self.parking}")
