@@ -162,8 +162,15 @@ def line_offsets(scenario: FridgeScenario, arrangement: Arrangement) -> list[flo
 
 
 def _overlap(p: np.ndarray, q: np.ndarray) -> bool:
-    area, _ = cv2.intersectConvexConvex(p.astype(np.float32), q.astype(np.float32))
-    return area > 1e-7
+    """Whether two convex outlines (m) overlap by more than 0.1 mm² (computed in mm: at
+    metre scale OpenCV's intersection misses large overlaps), or one holds the other's
+    centre."""
+    a, b = (1000.0 * p).astype(np.float32), (1000.0 * q).astype(np.float32)
+    area, _ = cv2.intersectConvexConvex(a, b)
+    if area > 0.1:
+        return True
+    return any(cv2.pointPolygonTest(u.reshape(-1, 1, 2), tuple(map(float, v.mean(axis=0))),
+                                    False) >= 0 for u, v in ((a, b), (b, a)))
 
 
 def _in_workspace(p: np.ndarray) -> bool:
