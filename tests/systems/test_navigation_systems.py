@@ -15,6 +15,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from kiel_drake.behaviors.fridge import calibration as fcal
 from kiel_drake.behaviors.fridge import ik as fik
 from kiel_drake.behaviors.fridge import objects, scene
+from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import ForceField, Navigator
 from kiel_drake.robot.tool_point import tcp_position
@@ -248,8 +249,15 @@ def _fixed(system, image):
 
 
 @pytest.fixture(scope="module")
-def rendered_hme():
-    return fcal.train_reconstructor(fcal.record_calibration(n_steps=10))
+def rendered_hme(tmp_path_factory):
+    """The HME trained on the rendered dot-sheet calibration (shared within a test session
+    with tests/behaviors/test_fridge_loop.py through a file: training takes a while)."""
+    path = tmp_path_factory.getbasetemp() / "fridge_rendered_hme.json"
+    if path.is_file():
+        return HMEReconstructor.load(path)
+    hme = fcal.train_reconstructor(fcal.record_calibration(n_steps=10))
+    hme.save(path)
+    return hme
 
 
 @pytest.fixture(scope="module")

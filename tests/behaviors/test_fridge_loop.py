@@ -1,0 +1,113 @@
+"""The refrigerator's closed loop on short horizons: built once, reset per episode.
+
+Two episodes in a row in one built loop give the same result as each alone (all state in
+the Context: repellers, observations, noise, physics), the example with three obstacles runs
+closed loop, and the trial rows carry the scene. Short horizons (3 s simulated: one
+sensing pair and the first navigation steps) and a 1x-rendered camera keep this fast; how well
+the navigation does over whole episodes is measured by ``kiel-drake run|evaluate fridge``.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kiel_drake.behaviors import fridge
+from kiel_drake.behaviors.fridge import calibration, ik
+from kiel_drake.learning.hme import HMEReconstructor
+from kiel_drake.learning.ik_mixture import IKMixture
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "fridge_three_obstacles.yaml"
+SHORT = ["navigation.max_time=3.0", "camera_supersample=1"]
+
+
+@pytest.fixture(scope="module")
+def knowledge(tmp_path_factory):
+    # Shared within a session with tests/systems/test_navigation_systems.py (same training).
+    hme_file = tmp_path_factory.getbasetemp() / "fridge_rendered_hme.json"
+    if hme_file.is_file():
+        hme = HMEReconstructor.load(hme_file)
+    else:
+        hme = calibration.train_reconstructor(calibration.record_calibration(n_steps=10))
+        hme.save(hme_file)
+    P, Q = ik.ik_samples(3000, seed=0)
+    return fridge.FridgeKnowledge(hme=hme, ik=IKMixture.fit(P, Q, n_slices=8, n_centres=30))
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return fridge.load_fridge_scenario(EXAMPLE, SHORT)
+
+
+def _comparable(row):
+    return {k: v for k, v in row.items() if k not in ("wall_s", "reset_s")}
+
+
+def _equal_rows(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        x, y = a[key], b[key]
+        if isinstance(x, float) and np.isnan(x):
+            assert isinstance(y, float) and np.isnan(y), key
+        else:
+            assert x == y, (key, x, y)
+
+
+def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowledge):
+    loop = fridge.FridgeLoop(scenario, knowledge)
+    example = fridge.scenario_arrangement(scenario)
+    first = loop.run(example, seed=1)
+    # The example: three obstacles of three kinds stand on the shelf where the file puts
+    # them; the detector saw them (a sensing pair) and the field has repellers.
+    poses = {p.role: p for p in first.final_poses}
+    assert [poses[f"obstacles[{i}]"].kind for i in range(3)] == ["can", "bottle", "carton"]
+    for i in range(len(example.obstacles)):
+        pose = poses[f"obstacles[{i}]"]
+        assert pose.shift_mm < 1.0 and pose.tilt_deg < 1.0
+        assert abs(pose.z - scenario.shelf.top) < 0.002
+    assert first.observation.n_pairs >= 1 and first.obstacle_points > 20
+    assert first.repellers > 10 and first.phase == "navigate" and first.sim_time == 3.0
+    assert first.min_clearance_mm > 0
+    # A flanking layout of seed 5 (two obstacles: the carton's body parked) after it ...
+    seed = 5
+    after = loop.run(fridge.random_arrangement(scenario, seed), seed=seed)
+    assert len(after.arrangement.obstacles) == 2
+    # ... is the same as that trial alone, in a new loop (as an evaluation worker runs it).
+    alone = fridge.FridgeTrials(scenario, knowledge).run_trial(seed)
+    _equal_rows(_comparable(fridge.trial_row(scenario, after)), _comparable(alone))
+    assert after.repellers > 10 and len(after.path) > 3  # field steps were taken
+    # The per-trial overhead: a reset costs far less than building the loop.
+    assert after.reset_time < loop.build_time
+
+
+def test_trial_row_has_the_scene_and_the_errors(scenario, knowledge):
+    result_row = fridge.trial_row(scenario, _fake_result(scenario))
+    for key in ("seed", "success", "reason", "goal_x", "goal_y", "start_y", "o1_offset_mm",
+                "o2_offset_mm", "o3_offset_mm", "goal_err_mm", "min_clearance_mm",
+                "path_ratio", "wall_s", "reset_s"):
+        assert key in result_row
+    assert not result_row["success"] and "goal not reached" in result_row["reason"]
+    summary = fridge.summarise([result_row, {**result_row, "success": True, "reached": True,
+                                             "goal_err_mm": 0.5}])
+    assert summary["trials"] == 2 and summary["reached_fraction"] == 0.5
+    assert summary["goal_error_mean_mm"] == 0.5 and summary["collisions"] == 0
+    measured, ok = fridge.BEHAVIOUR.judge_summary(summary)
+    assert not ok and any(m.metric.key == "reached_fraction" and m.ok is False
+                          for m in measured)
+
+
+def _fake_result(scenario):
+    """A result as an unfinished episode leaves it (no grasp), for the row's columns."""
+    from kiel_drake.behaviors.fridge.measurement import FridgeResult
+    from kiel_drake.planning.force_field import ForceField
+    from kiel_drake.systems.navigation import ObstacleObservation
+
+    return FridgeResult(
+        seed=3, arrangement=fridge.scenario_arrangement(scenario), reached=False,
+        goal_error_mm=float("nan"), min_clearance_mm=30.0, clearance_pair="a / b",
+        object_clearance_mm=40.0, path_length=0.1, straight_length=0.3, lifted=False,
+        goal_rise_mm=0.0, goal_tilt_deg=0.0, obstacle_points=0, repellers=0,
+        virtual_repellers=0, occupied_conflict=False, phase="navigate", message="",
+        sim_time=3.0, wall_time=9.0, reset_time=0.5, final_poses=(),
+        path=np.zeros((1, 3)), observation=ObstacleObservation(),
+        field=ForceField(np.zeros(3)))
