@@ -216,7 +216,8 @@ class RBFInverseKinematics(LeafSystem):
                          └──────────────────────┘
 
     A position outside the trained workspace raises ``ValueError`` (never an extrapolated
-    joint vector); check goals with ``IKMixture.contains`` before the simulation.
+    joint vector); check goals with ``IKMixture.contains`` before the simulation. Stateless:
+    the output is a function of the input (recomputed only when the input changes).
     """
 
     def __init__(self, ik: IKMixture) -> None:

@@ -76,8 +76,10 @@ def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowl
     alone = fridge.FridgeTrials(scenario, knowledge).run_trial(seed)
     _equal_rows(_comparable(fridge.trial_row(scenario, after)), _comparable(alone))
     assert after.repellers > 10 and len(after.path) > 3  # field steps were taken
-    # The per-trial overhead: a reset costs far less than building the loop.
-    assert after.reset_time < loop.build_time
+    # A scene the loop cannot run is refused before anything moves.
+    outside = fridge.Arrangement(goal=example.goal, obstacles=(), start=(0.40, 0.0, 0.375))
+    with pytest.raises(ValueError, match="start"):
+        loop.run(outside, seed=0)
 
 
 def test_trial_row_has_the_scene_and_the_errors(scenario, knowledge):

@@ -71,8 +71,7 @@ def run(out: Path, *, scenario: FridgeScenario, seed: int = 0, meshcat=None, log
     knowledge = prepare_knowledge(out, scenario=scenario, seed=seed, log=log,
                                   knowledge_dir=knowledge_dir, relearn=relearn)
     loop = FridgeLoop(scenario, knowledge, meshcat=meshcat)
-    loop.check(arrangement)
-    result = loop.run(arrangement, seed=seed)
+    result = loop.run(arrangement, seed=seed)  # checks the arrangement against the IK first
     log(f"episode: {result.phase} after {result.sim_time:.1f} s simulated, "
         f"{result.wall_time:.1f} s wall (loop built in {loop.build_time:.2f} s, reset "
         f"{result.reset_time:.2f} s)" + (f"; {result.message}" if result.message else ""))
