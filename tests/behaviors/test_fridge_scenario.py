@@ -87,3 +87,15 @@ def test_cli_refuses_a_bad_scenario_before_any_work(tmp_path, capsys):
     code = main(["evaluate", "fridge", "--out", str(tmp_path), "--scenario",
                  str(tmp_path / "missing.yaml")])
     assert code == 2 and "not found" in capsys.readouterr().err
+
+
+def test_cli_reports_a_corrupt_knowledge_file_and_keeps_it(tmp_path, capsys):
+    knowledge = tmp_path / "knowledge"
+    knowledge.mkdir()
+    (knowledge / "hme.json").write_text('{"kind": "hme_reconstructor", "vers')
+    (knowledge / "ik_mixture.json").write_text("{}")
+    code = main(["run", "fridge", "--out", str(tmp_path / "o"), "--knowledge-dir",
+                 str(knowledge)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0 and "hme.json" in err
+    assert (knowledge / "hme.json").read_text() == '{"kind": "hme_reconstructor", "vers'
