@@ -97,4 +97,4 @@ layouts:
   start_dz: [0.0, 0.03]
 
 # Where unused pool bodies wait, held still, behind the robot (the next 0.25 m along -y).
-parking: [-0.9, 0.6, 0.1]
+parking: [-0.9, 0.6, 0.0]

@@ -196,7 +196,7 @@ class FridgeScenario:
     camera_supersample: int = 2
     #: Where unused pool bodies wait (m): the first at this point, the next ones 0.25 m
     #: apart along −y, held still (joint locked) behind the robot, out of the camera's view.
-    parking: list[float] = field(default_factory=lambda: [-0.9, 0.6, 0.1])
+    parking: list[float] = field(default_factory=lambda: [-0.9, 0.6, 0.0])
 
     def kind(self, name: str) -> ObjectKind:
         """The kind called ``name``; :class:`ScenarioError` listing the known ones."""
