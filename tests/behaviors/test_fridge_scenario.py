@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from kiel_drake.behaviors import fridge
+from kiel_drake.behaviors.fridge import scene
 from kiel_drake.cli import main
 from kiel_drake.robot.station import ScenarioError
 
@@ -22,6 +23,13 @@ def test_layering_and_overrides(tmp_path):
     assert (a.obstacles[1].x, a.obstacles[1].y) == (0.78, -0.17)
     assert a.start == (0.56, 0.05, 0.38) and scenario.navigation.clearance == 0.075
     assert scenario.station.cameras[0].name == "hand"  # the station from refrigerator.yaml
+
+
+@pytest.mark.parametrize("name", ["fridge_blocked_near", "fridge_blocked_far"])
+def test_blocked_examples_put_an_obstacle_near_the_way_in(name):
+    scenario = fridge.load_fridge_scenario(EXAMPLE.parent / f"{name}.yaml")
+    a = fridge.scenario_arrangement(scenario)
+    assert min(abs(o) for o in scene.line_offsets(scenario, a)) < 0.06
 
 
 def test_example_has_three_obstacles_of_three_kinds():
