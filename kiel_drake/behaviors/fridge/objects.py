@@ -35,7 +35,7 @@ BODY = "body"
 
 _HYDRO = """<drake:proximity_properties>
           <drake:compliant_hydroelastic/>
-          <drake:mesh_resolution_hint>0.02</drake:mesh_resolution_hint>
+          <drake:mesh_resolution_hint>{resolution}</drake:mesh_resolution_hint>
           <drake:hydroelastic_modulus>1.0e7</drake:hydroelastic_modulus>
           <drake:mu_dynamic>0.8</drake:mu_dynamic>
           <drake:mu_static>0.8</drake:mu_static>
@@ -52,9 +52,10 @@ def _visual(name: str, pose: str, geometry: str, rgba) -> str:
             f'<material><diffuse>{_rgba(rgba)}</diffuse></material></visual>\n')
 
 
-def _collision(name: str, pose: str, geometry: str) -> str:
+def _collision(name: str, pose: str, geometry: str, resolution: float) -> str:
+    hydro = _HYDRO.format(resolution=f"{float(resolution):.4g}")
     return (f'      <collision name="{name}"><pose>{pose}</pose><geometry>{geometry}'
-            f'</geometry>\n        {_HYDRO}\n      </collision>\n')
+            f'</geometry>\n        {hydro}\n      </collision>\n')
 
 
 def _cylinder_labels(kind: ObjectKind) -> list[str]:
@@ -122,13 +123,14 @@ def object_sdf(kind: ObjectKind) -> str:
              f'      <inertial><pose>{pose}</pose><mass>{m}</mass><inertia><ixx>{ixx:.6g}</ixx>'
              f'<iyy>{iyy:.6g}</iyy><izz>{izz:.6g}</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz>'
              '</inertia></inertial>\n',
-             _visual("body", pose, body, kind.colour), *labels, _collision("body", pose, body)]
+             _visual("body", pose, body, kind.colour), *labels,
+             _collision("body", pose, body, kind.contact_resolution)]
     if kind.shape == "cylinder" and kind.neck:
         neck_r, neck_h = (float(v) for v in kind.neck)
         neck = f"<cylinder><radius>{neck_r}</radius><length>{neck_h}</length></cylinder>"
         neck_pose = f"0 0 {height + neck_h / 2} 0 0 0"
         parts += [_visual("neck", neck_pose, neck, kind.colour),
-                  _collision("neck", neck_pose, neck)]
+                  _collision("neck", neck_pose, neck, kind.contact_resolution)]
     parts.append("    </link>\n  </model>\n</sdf>\n")
     return "".join(parts)
 

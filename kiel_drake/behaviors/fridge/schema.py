@@ -59,6 +59,10 @@ class ObjectKind:
     label_bright: list[float] = field(default_factory=lambda: [0.97, 0.97, 0.95, 1.0])
     #: Bottom and top of the label band above the object's bottom (m).
     label: list[float] = field(default_factory=lambda: [0.025, 0.095])
+    #: Resolution hint (m) of the compliant-hydroelastic mesh of its collision geometry: a
+    #: goal needs a fine one for the fingers' grasp (0.02); an obstacle that only stands on
+    #: the shelf costs much less per simulation step with a coarse one (0.04).
+    contact_resolution: float = 0.02
     #: How many bodies of this kind the built loop holds (unused ones are parked).
     pool: int = 2
 
@@ -304,6 +308,9 @@ def _check_kinds(scenario: FridgeScenario, where: str) -> None:
         if len(k.label) != 2 or not 0.0 <= k.label[0] < k.label[1] <= k.height:
             raise ScenarioError(f"{where}: field '{at}.label': [bottom, top] with 0 <= bottom "
                                 f"< top <= height, got {k.label}")
+        if not 0.005 <= k.contact_resolution <= 0.1:
+            raise ScenarioError(f"{where}: field '{at}.contact_resolution': must lie in "
+                                f"[0.005, 0.1] m, got {k.contact_resolution}")
         if not 0 <= k.pool <= 12:
             raise ScenarioError(f"{where}: field '{at}.pool': must lie in [0, 12], got {k.pool}")
 
