@@ -299,10 +299,11 @@ class RBFNavigator(LeafSystem):
     ``approach_step`` per period (slowing over the last 2 cm), then grasps. The lift is
     ramped at ``lift_step`` per period (a gentle grip tolerates no jerk).
 
-    **State**: the status and the navigator's :class:`~kiel_drake.planning.force_field.
-    NavigatorState` (repellers, stall window, nudge generator, reached) are abstract state;
-    every update builds the :class:`Navigator` from the state value and stores its new state:
-    nothing in the system object changes while it runs.
+    **State**: the status and the navigator's
+    :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
+    generator, reached) are abstract state; every update builds the :class:`Navigator` from
+    the state value and stores its new state: nothing in the system object changes while it
+    runs. :meth:`set_random_seed` seeds the nudge in a context.
     """
 
     def __init__(
