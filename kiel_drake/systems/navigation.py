@@ -187,22 +187,24 @@ class ObstacleDetector(LeafSystem):
         if np.max(np.abs(x[6:])) > self._rest:
             return
         obs: ObstacleObservation = context.get_abstract_state(self._obs).get_value()
-        image = np.array(self.get_input_port(0).Eval(context), copy=True)
         X_WC = self._camera_pose(np.asarray(x[:6]))
-        new = replace(obs, key_image=image, key_pose=X_WC)
+        backed_off = False
         if obs.key_pose is not None:
             d = obs.key_pose.inverse().multiply(X_WC.translation())  # in the key camera frame
             angle = (obs.key_pose.rotation().inverse() @ X_WC.rotation()).ToAngleAxis().angle()
-            if np.hypot(d[0], d[1]) < self._tol and abs(-d[2] - self._step) < self._tol and (
-                    angle < 0.01):
-                corners, cam, world = detect_obstacles(obs.key_image, image, self._hme, X_WC,
-                                                       susan_t=self._susan_t)
-                new = replace(new, points=np.vstack([obs.points, world]),
-                              n_pairs=obs.n_pairs + 1, corners=corners, camera_points=cam)
-                if obs.first_near is None:
-                    new = replace(new, first_near=obs.key_image, first_corners=corners)
-            elif np.linalg.norm(d) < 1e-3:
-                return  # the same pose: keep the older key image
+            backed_off = bool(np.hypot(d[0], d[1]) < self._tol
+                              and abs(-d[2] - self._step) < self._tol and angle < 0.01)
+            if not backed_off and np.linalg.norm(d) < 1e-3:
+                return  # the same pose: keep the older key image (and render no new one)
+        image = np.array(self.get_input_port(0).Eval(context), copy=True)
+        new = replace(obs, key_image=image, key_pose=X_WC)
+        if backed_off:
+            corners, cam, world = detect_obstacles(obs.key_image, image, self._hme, X_WC,
+                                                   susan_t=self._susan_t)
+            new = replace(new, points=np.vstack([obs.points, world]), n_pairs=obs.n_pairs + 1,
+                          corners=corners, camera_points=cam)
+            if obs.first_near is None:
+                new = replace(new, first_near=obs.key_image, first_corners=corners)
         state.get_mutable_abstract_state(self._obs).set_value(new)
 
 

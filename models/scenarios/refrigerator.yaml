@@ -35,7 +35,9 @@ cameras:
     base_frame: gripper::gripper_body
     translation: [-0.07, 0.0, 0.105]
     rotation: !Rpy {deg: [0.0, 0.0, -90.0]}
-time_step: 0.002
+# 4 ms: half the cost of 2 ms (as on main since the speed merge, which measured at 4 vs
+# 2 ms: goal error 0.52 vs 0.48 mm, clearance 23.2 vs 24.2 mm, the can lifted 29.7 mm).
+time_step: 0.004
 table_height: 0.0
 q0: [0.0, 0.2, 1.9, 0.0, -0.5, 0.0]
 gripper_opening0: 0.08
