@@ -91,7 +91,9 @@ def force_field_figure(scenario: FridgeScenario, result: FridgeResult,
     goal = scene.goal_position(scenario, result.arrangement)
     objects = _objects(scenario, result)
     xs = [result.arrangement.start[0], *(s[0] for s in starts)]
-    xlim = (min(xs) - 0.06, goal[0] + 0.09)
+    far = max(o[:, 0].max() for _, o in objects)
+    xlim = (min(xs) - 0.06, min(max(goal[0] + 0.09, far + 0.02),
+                                scenario.shelf.front + scenario.shelf.depth))
     ys = np.concatenate([o[:, 1] for _, o in objects] + [[s[1] for s in starts]
                                                          + [result.arrangement.start[1]]])
     ylim = (min(-0.25, ys.min() - 0.05), max(0.25, ys.max() + 0.05))
