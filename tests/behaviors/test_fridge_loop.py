@@ -14,6 +14,7 @@ import pytest
 
 from kiel_drake.behaviors import fridge
 from kiel_drake.behaviors.fridge import calibration, ik
+from kiel_drake.behaviors.fridge.figures import FIGURE_FILES
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
 
@@ -53,7 +54,8 @@ def _equal_rows(a, b):
             assert x == y, (key, x, y)
 
 
-def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowledge):
+def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowledge,
+                                                                   tmp_path):
     loop = fridge.FridgeLoop(scenario, knowledge)
     example = fridge.scenario_arrangement(scenario)
     first = loop.run(example, seed=1)
@@ -68,6 +70,10 @@ def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowl
     assert first.observation.n_pairs >= 1 and first.obstacle_points > 20
     assert first.repellers > 10 and first.phase == "navigate" and first.sim_time == 3.0
     assert first.min_clearance_mm > 0
+    # The figures are drawn from what ran: Fig. 26 outlines the four objects placed.
+    files = fridge.write_figures(tmp_path, scenario, first)
+    assert [f.name for f in files] == list(FIGURE_FILES) and all(f.stat().st_size for f in files)
+    assert len(fridge.reconstruction_figure(scenario, first).axes[0].patches) == 4
     # A flanking layout of seed 5 (two obstacles: the carton's body parked) after it ...
     seed = 5
     after = loop.run(fridge.random_arrangement(scenario, seed), seed=seed)
