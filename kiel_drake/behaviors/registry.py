@@ -6,7 +6,7 @@ options and targets from here (:class:`~kiel_drake.behaviors.description.Behavio
 
 from __future__ import annotations
 
-from kiel_drake.behaviors import boundary, pick_place, spanner
+from kiel_drake.behaviors import boundary, fridge, pick_place, spanner
 from kiel_drake.behaviors.description import Behaviour
 
 __all__ = ["BEHAVIOURS", "UnknownBehaviourError", "get", "names"]
@@ -16,6 +16,7 @@ BEHAVIOURS: tuple[Behaviour, ...] = (
     pick_place.BEHAVIOUR,
     boundary.BEHAVIOUR,
     spanner.BEHAVIOUR,
+    fridge.BEHAVIOUR,
 )
 
 
