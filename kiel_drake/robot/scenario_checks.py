@@ -3,7 +3,8 @@
 Used by the station scenario (:meth:`kiel_drake.robot.station.Scenario.validate`) and by
 every behaviour's scenario. Each check raises
 :class:`~kiel_drake.robot.station.ScenarioError` (a ``ValueError``) as
-``"<where>: field '<field>': <reason>"``.
+``"<where>: field '<field>': <reason>"``. (:class:`ScenarioError` lives here; the station
+module imports it.)
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "ScenarioError",
     "MAX_CAMERA_SIDE",
     "MAX_CAMERA_PIXELS",
     "fail",
@@ -30,10 +32,12 @@ MAX_CAMERA_SIDE = 4096
 MAX_CAMERA_PIXELS = MAX_CAMERA_SIDE * MAX_CAMERA_SIDE
 
 
+class ScenarioError(ValueError):
+    """A scenario file is missing or malformed, or holds a value that cannot be used."""
+
+
 def fail(where: str, field: str, reason: str) -> None:
     """Raise the one-line scenario error."""
-    from kiel_drake.robot.station import ScenarioError
-
     raise ScenarioError(f"{where}: field '{field}': {reason}")
 
 

@@ -78,6 +78,7 @@ from pydrake.systems.sensors import CameraConfig, RgbdSensor
 
 from kiel_drake.robot.objects import FlatObjectSpec
 from kiel_drake.robot.package import add_package, models_dir
+from kiel_drake.robot.scenario_checks import ScenarioError
 
 __all__ = [
     "ScenarioError",
@@ -98,10 +99,6 @@ ARM_GAINS = ((1.5e5, 3.0e3), (1.5e5, 3.0e3), (8.0e4, 1.5e3), (8.0e3, 80.0), (8.0
 #: squeezes a 40 mm block with about 12 N per finger, enough to hold 0.2 kg by friction.
 FINGER_GAINS = (600.0, 10.0)
 GRIPPER_MAX_OPENING = 0.08
-
-
-class ScenarioError(ValueError):
-    """A scenario file is missing or malformed."""
 
 
 @dataclass
