@@ -8,7 +8,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from kiel_drake.benchmarks.sim import SCENES, profile_breakdown, run
+from kiel_drake.benchmarks.sim import profile_breakdown, run
 from kiel_drake.robot.station import build_station
 from kiel_drake.systems.camera import GreyCamera
 
@@ -60,6 +60,5 @@ def test_breakdown_counts_every_render_and_adds_up(small_table_scenario):
 def test_unknown_scene_is_a_clear_error():
     import pytest
 
-    assert {"pick_place", "arrange", "boundary", "spanner", "fridge"} <= set(SCENES)
-    with pytest.raises(ValueError, match="unknown scene"):
+    with pytest.raises(ValueError, match=r"unknown scene.*known: pick_place, .*fridge"):
         run(["nowhere"])

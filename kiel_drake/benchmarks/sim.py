@@ -1,18 +1,11 @@
 """``kiel-drake bench sim``: real-time factor of every behaviour's closed loop, and where the
 wall time goes.
 
-One row per behaviour scene, each the behaviour's own closed-loop Diagram run by Drake's
-``Simulator`` through its public function:
-
-=============  ==================================================================
-pick_place     :func:`kiel_drake.behaviors.pick_place.run_pick_place` (overhead 512²)
-arrange        :func:`kiel_drake.behaviors.arrange.apply_relation` on a random scene
-               with the distractors (``beside``)
-boundary       :func:`kiel_drake.behaviors.boundary.run_episode` on the ``arch`` scene,
-               snake then following
-spanner        :func:`kiel_drake.behaviors.spanner.apply_trajectory` (two cameras)
-fridge         :func:`kiel_drake.behaviors.fridge.run_episode` (eye-in-hand camera)
-=============  ==================================================================
+One row per behaviour: one trial of its evaluation (the registry's
+``Evaluation.make_runner(...).run_trial(seed)``: the behaviour's own closed-loop Diagram,
+built once, run by Drake's ``Simulator`` on a random scene of its evaluation) — pick-place
+(overhead 512²), arrange (the relation's objects and the distractors), boundary (snake, then
+following), spanner (two 512² cameras), fridge (the eye-in-hand camera).
 
 Learned knowledge the loops need (model library, calibrations, relations, trajectory
 structure, HME and IK mixture) is learned once into ``knowledge`` and reused; its time is
@@ -55,9 +48,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
+from kiel_drake.behaviors.description import Behaviour
 
-__all__ = ["SCENES", "SceneRun", "profile_breakdown", "run", "print_rows", "main"]
+__all__ = ["SceneRun", "profile_breakdown", "run", "print_rows", "main"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 _VISION_DIRS = (_PACKAGE / "vision", _PACKAGE / "learning")
@@ -74,144 +67,40 @@ class SceneRun:
     extra: dict = field(default_factory=dict)
 
 
-# --------------------------------------------------------------------------- knowledge
-def _arrange_knowledge(folder: Path, log):
-    from kiel_drake.behaviors.arrange import prepare
-
-    return prepare(folder / "arrange", reuse=True, log=log, tasks=("beside",))
-
-
-def _boundary_calibration(folder: Path, log):
-    from kiel_drake.behaviors.arrange import build_models, calibrate_from_snapshots
-    from kiel_drake.vision.plane import PlaneCalibration
-
-    path = folder / "boundary" / "plane_calibration.json"
-    if path.is_file():
-        return PlaneCalibration.load(path)
-    library, _ = build_models(names=["calibration_block"])
-    calibration = calibrate_from_snapshots(library, height_model=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    calibration.save(path)
-    log(f"boundary: plane calibration saved to {path}")
-    return calibration
-
-
-def _spanner_knowledge(folder: Path, log):
-    from kiel_drake.behaviors.spanner import (
-        DEMO_POSE,
-        calibrate,
-        demonstrate,
-        learn,
-        spanner_scenario,
-    )
-    from kiel_drake.planning.trajectory import TrajectoryStructure
-    from kiel_drake.vision.stereo import StereoCalibration
-
-    cal_path = folder / "spanner" / "stereo_calibration.kd"
-    structure_path = folder / "spanner" / "trajectory_structure.kd"
-    if cal_path.is_file() and structure_path.is_file():
-        return StereoCalibration.load(cal_path), TrajectoryStructure.load(structure_path)
-    empty = spanner_scenario(None)
-    q0 = np.asarray(empty.q0, float)
-    log("spanner: stereo calibration and demonstration (once) ...")
-    calibration = calibrate(empty, q0).calibration
-    demo = demonstrate(spanner_scenario(DEMO_POSE), DEMO_POSE, calibration, q0)
-    structure = learn(demo).smoothed
-    cal_path.parent.mkdir(parents=True, exist_ok=True)
-    calibration.save(cal_path)
-    structure.save(structure_path)
-    log(f"spanner: calibration and trajectory structure saved in {cal_path.parent}")
-    return calibration, structure
-
-
-def _fridge_knowledge(folder: Path, log):
-    from kiel_drake.behaviors.fridge import prepare
-
-    return prepare(folder / "fridge", seed=0, reuse=True, log=log)
-
-
 # --------------------------------------------------------------------------- scenes
-def _pick_place(folder: Path, seed: int, log) -> Callable[[], SceneRun]:
-    from kiel_drake.behaviors.pick_place import run_pick_place
-
-    def loop() -> SceneRun:
-        r = run_pick_place(seed=seed)
-        return SceneRun(r.sim_time, f"{r.position_error_mm:.2f} mm {r.rotation_error_deg:.2f} "
-                        f"deg{'' if r.lifted else ' NOT LIFTED'}")
-
-    return loop
-
-
-def _arrange(folder: Path, seed: int, log) -> Callable[[], SceneRun]:
-    from kiel_drake.behaviors.arrange import TASKS, apply_relation, random_scene
-
-    setup = _arrange_knowledge(folder, log)
-    # nominal relation of the scripted demonstration (measures the error roughly; the
-    # demonstration's own ground truth is a fraction of a millimetre from it)
-    truth = TASKS["beside"].relative
-    objects = random_scene(seed, truth, task="beside")
-
-    def loop() -> SceneRun:
-        r = apply_relation(setup.library, setup.calibration, setup.relations, objects, truth,
-                           seed=seed, task="beside")
-        state = "ok" if r.ok else "FAILED"
-        return SceneRun(r.sim_time, f"{state} {r.position_error_mm:.2f} mm "
-                        f"{r.rotation_error_deg:.2f} deg", {"objects": len(objects)})
-
-    return loop
-
-
-def _boundary(folder: Path, seed: int, log) -> Callable[[], SceneRun]:
-    from kiel_drake.behaviors.boundary import run_episode, scene
-
-    calibration = _boundary_calibration(folder, log)
-    spec = scene("arch")
-
-    def loop() -> SceneRun:
-        r = run_episode(spec, calibration, seed=seed)
-        return SceneRun(r.sim_time, f"{'ok' if r.ok else 'FAILED'} snake "
-                        f"{r.snake_mean_px:.2f} px path {r.path_rms_mm:.2f} mm")
-
-    return loop
-
-
-def _spanner(folder: Path, seed: int, log) -> Callable[[], SceneRun]:
-    from kiel_drake.behaviors.spanner import application_pose, apply_trajectory
-
-    calibration, structure = _spanner_knowledge(folder, log)
-    pose = application_pose(seed)
-
-    def loop() -> SceneRun:
-        a = apply_trajectory(structure, calibration, pose)
-        dev = float(a.path_deviation.max()) * 1000 if len(a.path_deviation) else float("nan")
-        return SceneRun(a.sim_time, f"{a.message} turn {np.degrees(a.screw_turn):.1f} deg "
-                        f"dev {dev:.2f} mm")
-
-    return loop
-
-
-def _fridge(folder: Path, seed: int, log) -> Callable[[], SceneRun]:
-    from kiel_drake.behaviors.fridge import default_layout, run_episode
-
-    knowledge = _fridge_knowledge(folder, log)
-    layout = default_layout()
-
-    def loop() -> SceneRun:
-        r = run_episode(knowledge, layout, seed=seed)
-        return SceneRun(r.sim_time, f"{'reached' if r.reached else 'NOT REACHED'} "
-                        f"{r.goal_error_mm:.1f} mm{' lifted' if r.lifted else ''}")
-
-    return loop
-
-
-#: scene name -> (description, factory(knowledge folder, seed, log) -> loop callable)
-SCENES: dict[str, tuple[str, Callable]] = {
-    "pick_place": ("one block, overhead 512x512", _pick_place),
-    "arrange": ("5 objects (2 + 3 distractors), overhead 512x512", _arrange),
-    "boundary": ("arch, snake + following, overhead 512x512", _boundary),
-    "spanner": ("screw + spanner, stereo 2 x 512x512", _spanner),
-    "fridge": ("cabinet + 3 cans, eye-in-hand 832x832", _fridge),
+#: What each behaviour's evaluation trial shows the cameras (for the rows' description).
+DESCRIPTIONS = {
+    "pick-place": "one block, overhead 512x512",
+    "arrange": "the relation's objects + distractors, overhead 512x512",
+    "boundary": "random objects, snake + following, overhead 512x512",
+    "spanner": "screw + spanner, stereo 2 x 512x512",
+    "fridge": "cabinet + obstacles, eye-in-hand camera",
 }
+
+
+def _scene(behaviour: Behaviour, folder: Path, seed: int, log) -> Callable[[], SceneRun]:
+    """One evaluation trial of ``behaviour`` (its knowledge learned once into ``folder``),
+    the loop built before profiling starts."""
+    spec = behaviour.evaluation
+    assert spec is not None
+    scenario = behaviour.load_scenario(None, ())
+    knowledge = spec.prepare(folder / behaviour.key, scenario=scenario, seed=seed, log=log)
+    runner = spec.make_runner(scenario, knowledge)
+
+    def trial() -> SceneRun:
+        row = runner.run_trial(seed)
+        figures = "ok" if row.get("success") else f"FAILED: {str(row.get('reason'))[:40]}"
+        return SceneRun(sim_time=float(row.get("sim_s", float("nan"))), figures=figures,
+                        extra=row)
+
+    return trial
+
+
+def _scenes() -> dict[str, tuple[str, Behaviour]]:
+    from kiel_drake.behaviors.registry import BEHAVIOURS
+
+    return {b.key: (DESCRIPTIONS.get(b.name, b.summary), b) for b in BEHAVIOURS
+            if b.evaluation is not None}
 
 
 # --------------------------------------------------------------------------- profile
@@ -306,16 +195,17 @@ def run(scenes: list[str] | None = None, *, seed: int = 0,
     """Run each scene's loop once under cProfile; (rows, top-callback rows)."""
     from tqdm import tqdm
 
-    names = list(SCENES) if not scenes else list(scenes)
-    unknown = [n for n in names if n not in SCENES]
+    known = _scenes()
+    names = list(known) if not scenes else list(scenes)
+    unknown = [n for n in names if n not in known]
     if unknown:
-        raise ValueError(f"unknown scene(s) {', '.join(unknown)} (known: {', '.join(SCENES)})")
+        raise ValueError(f"unknown scene(s) {', '.join(unknown)} (known: {', '.join(known)})")
     folder = Path(knowledge)
     rows, top_rows = [], []
     for name in tqdm(names, desc="bench sim", unit="scene", leave=False):
-        description, factory = SCENES[name]
+        description, behaviour = known[name]
         t0 = time.perf_counter()
-        loop = factory(folder, seed, log)
+        loop = _scene(behaviour, folder, seed, log)
         prepare_s = time.perf_counter() - t0
         profiler = cProfile.Profile()
         t0, cpu0 = time.perf_counter(), time.process_time()
@@ -362,7 +252,8 @@ def print_rows(rows: list[dict], top_rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python3 -m kiel_drake.benchmarks.sim",
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default="", help=f"comma-separated subset of {list(SCENES)}")
+    parser.add_argument("--only", default="",
+                        help="comma-separated subset of the behaviours (default: all)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--knowledge", default="kiel_out/bench_sim_knowledge")
     args = parser.parse_args(argv)
