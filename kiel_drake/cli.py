@@ -225,7 +225,9 @@ def command_demo(args) -> int:
             raise CommandError(f"unknown behaviour(s) {', '.join(unknown)} (known: "
                                f"{', '.join(names())})")
     out = _check_out(args.out)
-    sections, ok = run_demo(out, only=only, record=not args.no_record, log=_log)
+    workers = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
+    sections, ok = run_demo(out, only=only, record=not args.no_record, log=_log,
+                            workers=workers)
     _print_table(summary_rows(sections), title="\ndemo summary")
     print(f"open {out / 'index.html'}")
     return 0 if ok else 1
@@ -424,6 +426,9 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="kiel_out", help="output folder (default ./kiel_out)")
     demo.add_argument("--only", default=None, help=f"comma-separated behaviours ({names})")
     demo.add_argument("--no-record", action="store_true", help="skip the Meshcat recordings")
+    demo.add_argument("--workers", type=_positive_int("--workers"), default=None,
+                      help="behaviours run at a time, each in its own process (default: 2 on "
+                      "a machine with 2 or more cores)")
 
     bench = sub.add_parser("bench", help="benchmark a stage and print the figures")
     bench.add_argument("name", help=f"one of: {', '.join(BENCHMARKS)}")

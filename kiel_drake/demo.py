@@ -28,7 +28,8 @@ from kiel_drake.behaviors.description import Behaviour, Measurement, format_valu
 from kiel_drake.behaviors.registry import BEHAVIOURS
 from kiel_drake.io import write_text
 
-__all__ = ["DemoSection", "run_demo", "run_section", "write_site", "summary_rows",
+__all__ = ["DemoSection", "run_demo", "run_section", "record_section", "write_site",
+           "summary_rows",
            "count_recording_meshes", "chromium"]
 
 #: Chromium's flags for a headless look at a local page (no network traffic, no profile).
@@ -182,48 +183,108 @@ def run_section(behaviour: Behaviour, out: Path, *, meshcat=None,
     return section
 
 
-def run_demo(out: Path, only: Sequence[str] | None = None, record: bool = True,
-             log: Callable[[str], None] = print,
-             behaviours: Sequence[Behaviour] = BEHAVIOURS) -> tuple[list[DemoSection], bool]:
-    """Run the behaviours (all, or ``only`` those names), write the site after each one."""
-    out = Path(out)
-    meshcat = None
-    if record:
+def record_section(behaviour: Behaviour, out: Path, *, record: bool = True, meshcat=None,
+                   log: Callable[[str], None] = print) -> DemoSection:
+    """:func:`run_section` with a Meshcat recording of the episode written to
+    ``out/<key>/recording.html`` and checked to show the scene (never raises)."""
+    if record and meshcat is None:
         from pydrake.geometry import StartMeshcat
 
         meshcat = StartMeshcat()
+    if meshcat is not None:
+        meshcat.Delete()
+        meshcat.DeleteRecording()
+        # Look at the robot's workspace from the front left, a little above the table.
+        meshcat.SetCameraPose(camera_in_world=[1.7, -1.2, 1.1],
+                              target_in_world=[0.55, 0.0, 0.25])
+        meshcat.StartRecording(frames_per_second=20.0)
+    section = run_section(behaviour, out, meshcat=meshcat, log=log)
+    if meshcat is not None:
+        try:
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            page = write_text(Path(out) / behaviour.key / "recording.html", meshcat.StaticHtml())
+            section.recording = f"{behaviour.key}/recording.html"
+            meshes = count_recording_meshes(page)
+            if meshes == 0:
+                section.ok = False
+                section.error = (section.error or "") + "\nthe Meshcat recording is empty"
+            elif meshes is not None:
+                log(f"    recording: {meshes} meshes in the scene")
+        except Exception as err:
+            section.error = (section.error or "") + f"\nrecording failed: {err}"
+    return section
+
+
+def _section_in_process(name: str, out: str, record: bool) -> DemoSection:
+    """One section in a worker process (the behaviour looked up by name there)."""
+    from kiel_drake.behaviors.registry import get
+
+    behaviour = get(name)
+
+    def log(message: str) -> None:
+        print(f"[{name}] {message.strip()}", flush=True)
+
+    return record_section(behaviour, Path(out), record=record, log=log)
+
+
+def run_demo(out: Path, only: Sequence[str] | None = None, record: bool = True,
+             log: Callable[[str], None] = print,
+             behaviours: Sequence[Behaviour] = BEHAVIOURS,
+             workers: int = 1) -> tuple[list[DemoSection], bool]:
+    """Run the behaviours (all, or ``only`` those names), write the site after each one.
+
+    ``workers`` > 1 runs that many behaviours at a time in separate processes (each with its
+    own Meshcat), longest first; the pages keep the registry's order.
+    """
+    out = Path(out)
     chosen = [b for b in behaviours if only is None or b.name in only or b.key in only]
-    sections: list[DemoSection] = []
-    for number, behaviour in enumerate(chosen, start=1):
-        log(f"[{number}/{len(chosen)}] {behaviour.title} ...")
-        if meshcat is not None:
-            meshcat.Delete()
-            meshcat.DeleteRecording()
-            # Look at the robot's workspace from the front left, a little above the table.
-            meshcat.SetCameraPose(camera_in_world=[1.7, -1.2, 1.1],
-                                  target_in_world=[0.55, 0.0, 0.25])
-            meshcat.StartRecording(frames_per_second=20.0)
-        section = run_section(behaviour, out, meshcat=meshcat, log=log)
-        if meshcat is not None:
-            try:
-                meshcat.StopRecording()
-                meshcat.PublishRecording()
-                page = write_text(out / behaviour.key / "recording.html", meshcat.StaticHtml())
-                section.recording = f"{behaviour.key}/recording.html"
-                meshes = count_recording_meshes(page)
-                if meshes == 0:
-                    section.ok = False
-                    section.error = (section.error or "") + "\nthe Meshcat recording is empty"
-                elif meshes is not None:
-                    log(f"    recording: {meshes} meshes in the scene")
-            except Exception as err:
-                section.error = (section.error or "") + f"\nrecording failed: {err}"
+    done: dict[str, DemoSection] = {}
+
+    def finished(section: DemoSection, number: int) -> None:
         status = "ok" if section.ok else "FAILED"
-        log(f"    {status} in {section.seconds:.0f} s"
+        log(f"[{number}/{len(chosen)}] {section.title}: {status} in {section.seconds:.0f} s"
             + ("" if section.ok else f": {str(section.error).splitlines()[0]}"))
-        sections.append(section)
-        write_site(out, sections)
+        done[section.key] = section
+        write_site(out, [done[b.key] for b in chosen if b.key in done])
+
+    if int(workers) <= 1 or len(chosen) <= 1:
+        meshcat = None
+        if record:
+            from pydrake.geometry import StartMeshcat
+
+            meshcat = StartMeshcat()
+        for number, behaviour in enumerate(chosen, start=1):
+            log(f"[{number}/{len(chosen)}] {behaviour.title} ...")
+            finished(record_section(behaviour, out, record=record, meshcat=meshcat, log=log),
+                     number)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        order = sorted(chosen, key=lambda b: -DEMO_SECONDS.get(b.name, 60.0))
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=int(workers), mp_context=context) as pool:
+            futures = {pool.submit(_section_in_process, b.name, str(out), record): b
+                       for b in order}
+            log(f"running {len(chosen)} behaviours, {int(workers)} at a time ...")
+            for number, future in enumerate(as_completed(futures), start=1):
+                behaviour = futures[future]
+                try:
+                    section = future.result()
+                except Exception as err:  # the worker process itself died
+                    section = DemoSection(key=behaviour.key, title=behaviour.title,
+                                          report=behaviour.section,
+                                          error=f"{type(err).__name__}: {err}")
+                finished(section, number)
+    sections = [done[b.key] for b in chosen]
     return sections, all(s.ok for s in sections) and bool(sections)
+
+
+#: Rough demo times (s) of the behaviours, to start the longest first when running several
+#: at a time.
+DEMO_SECONDS = {"arrange": 180.0, "spanner": 60.0, "boundary": 45.0, "fridge": 40.0,
+                "pick-place": 8.0}
 
 
 def summary_rows(sections: Sequence[DemoSection]) -> list[dict[str, Any]]:
