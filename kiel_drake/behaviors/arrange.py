@@ -116,7 +116,8 @@ def _scene_object(name: str, shape: str, pose, z: float = 0.0) -> SceneObject:
     return obj
 
 
-def _scenario(camera_size: int | None, objects: list[SceneObject]) -> Scenario:
+def overhead_scenario(camera_size: int | None, objects: list[SceneObject]) -> Scenario:
+    """The default station scenario holding ``objects``, its cameras ``camera_size`` px square."""
     scenario = load_scenario()
     if camera_size is not None:
         for camera in scenario.cameras:
@@ -128,7 +129,7 @@ def _scenario(camera_size: int | None, objects: list[SceneObject]) -> Scenario:
     return scenario
 
 
-def _snapshot(scenario: Scenario) -> np.ndarray:
+def overhead_snapshot(scenario: Scenario) -> np.ndarray:
     """Grey overhead image of a scenario at rest, the arm at home (out of view)."""
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", build_station(scenario))
@@ -152,7 +153,7 @@ def build_models(camera_size: int | None = None, names: list[str] | None = None
     library = ModelLibrary()
     images = {}
     for shape in names or MODEL_OBJECTS:
-        image = _snapshot(_scenario(camera_size, [_scene_object(shape, shape, MODEL_SPOT)]))
+        image = overhead_snapshot(overhead_scenario(camera_size, [_scene_object(shape, shape, MODEL_SPOT)]))
         objects = [o for o in extract_objects(image) if o.whole]
         if len(objects) != 1:
             raise RuntimeError(f"modelling {shape}: expected one object in view, saw "
@@ -221,7 +222,7 @@ def calibrate(library: ModelLibrary, camera_size: int | None = None, speed: floa
     """Fit the image → table homography from the block placed at nine known positions, then
     (``height_model``) the camera centre from the block stacked on the rig's four risers."""
     start = (0.6, 0.0, 0.0)
-    scenario = _scenario(camera_size, [_scene_object("calibration_block", "calibration_block",
+    scenario = overhead_scenario(camera_size, [_scene_object("calibration_block", "calibration_block",
                                                      start)])
     q0 = np.asarray(scenario.q0)
     plan = MotionPlan(q0, opening0=OPENING)
@@ -264,7 +265,7 @@ def calibrate_height(library: ModelLibrary, calibration: PlaneCalibration,
     start = (0.6, 0.0, 0.0)
     risers = [_scene_object(f"riser{k}", "riser", (x, y, 0.0))
               for k, (x, y) in enumerate(RISER_POSITIONS)]
-    scenario = _scenario(camera_size, [_scene_object("calibration_block", "calibration_block",
+    scenario = overhead_scenario(camera_size, [_scene_object("calibration_block", "calibration_block",
                                                      start), *risers])
     q0 = np.asarray(scenario.q0)
     plan = MotionPlan(q0, opening0=OPENING)
@@ -307,7 +308,7 @@ def calibrate_from_snapshots(library: ModelLibrary, camera_size: int | None = No
     """
     points = []
     for pose in calibration_positions():
-        image = _snapshot(_scenario(camera_size, [_scene_object(
+        image = overhead_snapshot(overhead_scenario(camera_size, [_scene_object(
             "calibration_block", "calibration_block", pose)]))
         found = [r for r in recognise_image(image, library) if r.model == "calibration_block"]
         if len(found) != 1:
@@ -321,7 +322,7 @@ def calibrate_from_snapshots(library: ModelLibrary, camera_size: int | None = No
               for k, (x, y) in enumerate(RISER_POSITIONS)]
     raised = []
     for pose in riser_targets():
-        image = _snapshot(_scenario(camera_size, [*risers, _scene_object(
+        image = overhead_snapshot(overhead_scenario(camera_size, [*risers, _scene_object(
             "calibration_block", "calibration_block", pose, z=OBJECT_HEIGHT)]))
         on_top = [s.object for s in extract_stacked_objects(image) if s.support is not None]
         found = [r for r in recognise(on_top, library) if r.model == "calibration_block"]
@@ -424,7 +425,7 @@ def demonstrate(library: ModelLibrary, calibration: PlaneCalibration,
     """The scripted operator performs ``task`` (see :data:`TASKS`); the vision system
     computes the relation triple from the images alone (§1.5–1.6)."""
     task = _task(task)
-    scenario = _scenario(camera_size, [
+    scenario = overhead_scenario(camera_size, [
         _scene_object(task.target, task.target, task.target_pose),
         _scene_object(task.grasped, task.grasped, task.grasped_start),
     ])
@@ -625,7 +626,7 @@ def apply_relation(library: ModelLibrary, calibration: PlaneCalibration, relatio
     of ``task``'s two objects against the demonstrated ``truth_relative`` (and, on top,
     ``truth_z``), rotation modulo the grasped object's symmetry."""
     task = _task(task)
-    scenario = _scenario(camera_size, objects)
+    scenario = overhead_scenario(camera_size, objects)
     q0 = np.asarray(scenario.q0)
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", build_station(scenario, meshcat=meshcat))

@@ -29,10 +29,10 @@ HEIGHT = 0.015
 
 
 def _snapshot(objects):
-    from kiel_drake.behaviors.arrange import _scenario, _snapshot
+    from kiel_drake.behaviors.arrange import overhead_scenario, overhead_snapshot
 
-    scenario = _scenario(None, objects)
-    return _snapshot(scenario), scenario
+    scenario = overhead_scenario(None, objects)
+    return overhead_snapshot(scenario), scenario
 
 
 def render_benchmark(n_scenes: int = 40, seed: int = 0):
