@@ -153,7 +153,8 @@ def build_models(camera_size: int | None = None, names: list[str] | None = None
     library = ModelLibrary()
     images = {}
     for shape in names or MODEL_OBJECTS:
-        image = overhead_snapshot(overhead_scenario(camera_size, [_scene_object(shape, shape, MODEL_SPOT)]))
+        objects = [_scene_object(shape, shape, MODEL_SPOT)]
+        image = overhead_snapshot(overhead_scenario(camera_size, objects))
         objects = [o for o in extract_objects(image) if o.whole]
         if len(objects) != 1:
             raise RuntimeError(f"modelling {shape}: expected one object in view, saw "
@@ -222,8 +223,8 @@ def calibrate(library: ModelLibrary, camera_size: int | None = None, speed: floa
     """Fit the image → table homography from the block placed at nine known positions, then
     (``height_model``) the camera centre from the block stacked on the rig's four risers."""
     start = (0.6, 0.0, 0.0)
-    scenario = overhead_scenario(camera_size, [_scene_object("calibration_block", "calibration_block",
-                                                     start)])
+    block = _scene_object("calibration_block", "calibration_block", start)
+    scenario = overhead_scenario(camera_size, [block])
     q0 = np.asarray(scenario.q0)
     plan = MotionPlan(q0, opening0=OPENING)
     current = start
@@ -265,8 +266,8 @@ def calibrate_height(library: ModelLibrary, calibration: PlaneCalibration,
     start = (0.6, 0.0, 0.0)
     risers = [_scene_object(f"riser{k}", "riser", (x, y, 0.0))
               for k, (x, y) in enumerate(RISER_POSITIONS)]
-    scenario = overhead_scenario(camera_size, [_scene_object("calibration_block", "calibration_block",
-                                                     start), *risers])
+    block = _scene_object("calibration_block", "calibration_block", start)
+    scenario = overhead_scenario(camera_size, [block, *risers])
     q0 = np.asarray(scenario.q0)
     plan = MotionPlan(q0, opening0=OPENING)
     current, height = start, 0.0
