@@ -15,8 +15,10 @@ Entry points have ordinary keyword signatures:
 ``run(out, *, scenario, seed, meshcat, log, **options) -> RunOutcome``
     Learn what the behaviour needs and run it once on ``scenario``; write figures under
     ``out``; return the measured values keyed as in :attr:`Behaviour.metrics`.
-``Evaluation.prepare(out, *, scenario, seed, log, **options) -> knowledge``
-    Learn or load the behaviour's knowledge once (picklable: it is shipped to workers).
+``Evaluation.prepare(out, *, scenario, seed, log, [map_fn,] **options) -> knowledge``
+    Learn or load the behaviour's knowledge once (picklable: it is shipped to workers);
+    ``map_fn`` (given when ``Evaluation.trains_in_parallel`` and the trials run on Ray)
+    runs independent network fits on the workers.
 ``Evaluation.make_runner(scenario, knowledge, **options) -> TrialRunner``
     Build the closed-loop diagram once; ``runner.run_trial(seed)`` resets its Context and
     runs one trial, a pure function of (scenario, knowledge, seed).
@@ -268,6 +270,10 @@ class Evaluation:
     scene_columns: tuple[str, ...] = ()
     error_columns: tuple[str, ...] = ()
     default_trials: int = 20
+    #: ``prepare`` accepts ``map_fn`` (:mod:`kiel_drake.learning.parallel`): when the
+    #: evaluation runs on Ray, the knowledge's independent network fits run on the same
+    #: workers (chapter 4's parallel learning), with the serial fit's result.
+    trains_in_parallel: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -83,6 +83,12 @@ def _sim(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     return rows
 
 
+def _training(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
+    from kiel_drake.benchmarks import training
+
+    return training.run(seed=seed, log=log)
+
+
 def _tracking(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     from kiel_drake.benchmarks import tracking
 
@@ -103,6 +109,8 @@ _STAGES = (
               run=_snake_synthetic, requires=("skimage",)),
     Benchmark(name="rbf", summary="HME reconstruction and IK mixture (synthetic calibration)",
               run=_rbf),
+    Benchmark(name="training", summary="IK mixture and HME fitted serially and on 2 Ray "
+              "workers: time, speedup, identical result", run=_training),
     Benchmark(name="tracking", summary="gripper tracking rate and reference-point accuracy",
               run=_tracking),
     Benchmark(name="evaluate", summary="evaluation wall time with 1 and 2 workers (arrange, "

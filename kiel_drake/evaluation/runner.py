@@ -112,8 +112,13 @@ def evaluate(behaviour: Behaviour, *, scenario: Any, out: Path, seeds: Sequence[
                 started_ray = start_ray(workers=None if ray_address else int(workers),
                                         address=ray_address)
             t0 = time.perf_counter()
+            training: dict[str, Any] = {}
+            if distributed and spec.trains_in_parallel:
+                from kiel_drake.evaluation.distributed import ray_map
+
+                training["map_fn"] = ray_map
             knowledge = spec.prepare(out, scenario=scenario, seed=int(seeds[0]), log=log,
-                                     **options)
+                                     **training, **options)
             prepare_time = time.perf_counter() - t0
             if distributed:
                 rows = run_trials(behaviour, shipped, knowledge, todo, options,

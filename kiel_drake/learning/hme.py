@@ -31,10 +31,11 @@ flows that differ by the cell width times the local expansion rate; with flow al
 variation appears as noise in the targets. Feeding (x2, y2) lets each network model it and
 costs nothing at run time. ``use_position=False`` gives the report's flow-only networks.
 
-Hand-written: no library has the HME of RBF networks with pre-specified gating. Training of
-the independent networks of a layer runs in a ``concurrent.futures.ProcessPoolExecutor``
-with two workers (joblib is not installed here) when ``n_jobs > 1`` and the problem is
-large enough; otherwise serially.
+Hand-written: no library has the HME of RBF networks with pre-specified gating. The
+independent networks of both layers are fitted by a map function
+(:mod:`kiel_drake.learning.parallel`): a given ``map_fn`` (e.g. Ray workers), else two local
+processes when ``n_jobs > 1`` and the problem is large enough, else serially; the result is
+the same.
 
 Also here: :class:`GlobalRBFReconstructor` (one RBF network (x1, y1, x2, y2) → (X, Y, Z),
 the baseline without divide-and-conquer) and :func:`pinhole_reconstruct` (pinhole
@@ -45,12 +46,18 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from kiel_drake import store
+from kiel_drake.learning.parallel import (
+    FitJob,
+    MapFunction,
+    fit_networks,
+    process_map,
+    serial_map,
+)
 from kiel_drake.learning.rbf import RBFNetwork
 
 __all__ = [
@@ -138,22 +145,12 @@ def _as_samples(samples: Any) -> list[FlowSample]:
     return out
 
 
-def _fit_job(job: tuple[np.ndarray, np.ndarray, dict]) -> dict:
-    X, Y, kwargs = job
-    return RBFNetwork.fit(X, Y, **kwargs).to_dict()
-
-
-def _fit_many(jobs: list[tuple[np.ndarray, np.ndarray, dict]], n_jobs: int) -> list[RBFNetwork]:
-    """Fit independent networks, on two processes when worthwhile (§4.1: parallel learning)."""
+def _map_for(n_jobs: int, jobs: list[FitJob]) -> MapFunction:
+    """Two local processes when ``n_jobs > 1`` and the problem is large enough, else serial."""
     total = sum(j[0].shape[0] for j in jobs)
     if n_jobs > 1 and len(jobs) > 1 and total >= _PARALLEL_MIN_SAMPLES:
-        workers = min(int(n_jobs), 2, len(jobs))
-        chunk = max(1, len(jobs) // (4 * workers))
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            dicts = list(pool.map(_fit_job, jobs, chunksize=chunk))
-    else:
-        dicts = [_fit_job(j) for j in jobs]
-    return [RBFNetwork.from_dict(d) for d in dicts]
+        return process_map(min(int(n_jobs), 2, len(jobs)))
+    return serial_map
 
 
 def _net_kwargs(name: str, value: Mapping | None, default: dict) -> dict:
@@ -262,7 +259,8 @@ class HMEReconstructor:
         flow = p2 - p1
         return np.hstack([flow, p2]) if self.use_position else flow
 
-    def fit(self, samples: Sequence[FlowSample]) -> HMEReconstructor:
+    def fit(self, samples: Sequence[FlowSample], map_fn: MapFunction | None = None
+            ) -> HMEReconstructor:
         """Train both layers from a calibration sequence (§4.3 items 2 and 3).
 
         Parameters
@@ -272,6 +270,9 @@ class HMEReconstructor:
             (N, 2) image points of the same dots in the first and second image and ``xyz``
             (N, 3) their positions relative to the second camera. 3-tuples or dicts with
             keys ``p1``, ``p2``, ``xyz`` are accepted too.
+        map_fn : MapFunction, optional
+            Runs the independent network fits (:mod:`kiel_drake.learning.parallel`, e.g.
+            Ray workers); the result is identical to a serial fit. Default: by ``n_jobs``.
 
         Returns
         -------
@@ -330,7 +331,8 @@ class HMEReconstructor:
             opts.setdefault("seed", self.seed + 10000 + j)
             l2_jobs.append((p2, xy, opts))
             slice_depths.append(float(zz.mean()))
-        nets = _fit_many(jobs + l2_jobs, self.n_jobs)
+        all_jobs = jobs + l2_jobs
+        nets = fit_networks(all_jobs, map_fn or _map_for(self.n_jobs, all_jobs))
         self.layer1 = nets[: len(jobs)]
         self.layer2 = nets[len(jobs) :]
         self.slice_depths = np.array(slice_depths)

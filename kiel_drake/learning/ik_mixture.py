@@ -42,6 +42,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from kiel_drake import store
+from kiel_drake.learning.parallel import FitJob, MapFunction, fit_networks
 from kiel_drake.learning.rbf import RBFNetwork
 
 __all__ = ["IKMixture", "occupied_space_contains", "ik_accuracy_rows", "KIND"]
@@ -144,6 +145,7 @@ class IKMixture:
         workspace: str = "hull",
         margin: float | None = None,
         seed: int = 0,
+        map_fn: MapFunction | None = None,
         **rbf_options: Any,
     ) -> IKMixture:
         """Train the mixture from samples of the forward kinematics (§4.4).
@@ -172,7 +174,10 @@ class IKMixture:
         margin : float, optional
             Growth of that region, metres; default 1 % of the bounding-box diagonal.
         seed : int
-            Seed for ISODATA.
+            Seed for ISODATA (network k uses ``seed + k``).
+        map_fn : MapFunction, optional
+            Runs the slices' independent fits (:mod:`kiel_drake.learning.parallel`, e.g. on
+            Ray workers); the mixture is identical to the serial fit (the default).
         **rbf_options
             Further :meth:`RBFNetwork.fit` options (``overlap`` there is named
             ``width_overlap`` here).
@@ -240,6 +245,7 @@ class IKMixture:
         self.slice_centres = centres
         self.spacing = spacing
         half = (1.0 + self.overlap) * spacing
+        jobs: list[FitJob] = []
         for k, c in enumerate(centres):
             idx = np.flatnonzero(np.abs(P[:, 2] - c) <= half + 1e-12)
             if idx.size < 10:
@@ -250,10 +256,9 @@ class IKMixture:
                 X = np.column_stack([X, P[idx, 2] - c])
                 kw["kernel_dims"] = 2
                 kw["linear"] = True
-            net = RBFNetwork.fit(
-                X, J[idx], n_centres=min(int(n_centres), idx.size), seed=seed + k, **kw
-            )
-            self.networks.append(net)
+            kw.update(n_centres=min(int(n_centres), idx.size), seed=seed + k)
+            jobs.append((X, J[idx], kw))
+        self.networks = fit_networks(jobs, map_fn)
         self._prepare()
         return self
 

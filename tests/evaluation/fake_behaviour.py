@@ -7,6 +7,7 @@ trial whose seed is in ``INTERRUPT_AT`` raises ``KeyboardInterrupt`` (Ctrl-C).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 from typing import Any
@@ -44,13 +45,24 @@ class Runner:
         error = float(rng.uniform(0, 3)) * self.knowledge["scale"]
         row = {"success": error < 2.0, "reason": "" if error < 2.0 else "too far",
                "error_mm": error, "offset": float(rng.uniform(-1, 1)), "wall_s": 0.001}
+        if "squares" in self.knowledge:
+            row["squares_sum"] = sum(self.knowledge["squares"])
+            row["training_processes"] = self.knowledge["training_processes"]
         if "declare_below" in self.knowledge:  # what the behaviour says of itself
             row["declared_success"] = error < self.knowledge["declare_below"]
         return row
 
 
-def prepare(out, *, scenario, seed, log, **options) -> dict:
+def _square(x: int) -> tuple[int, int]:
+    return x * x, os.getpid()
+
+
+def prepare(out, *, scenario, seed, log, map_fn=None, **options) -> dict:
     knowledge = {"scale": float(options.get("scale", 1.0))}
+    if map_fn is not None:  # "training" on the evaluation's workers
+        results = map_fn(_square, list(range(8)))
+        knowledge["squares"] = [r[0] for r in results]
+        knowledge["training_processes"] = len({r[1] for r in results} - {os.getpid()})
     if "declare_below" in options:
         knowledge["declare_below"] = float(options["declare_below"])
     return knowledge
@@ -75,3 +87,9 @@ BEHAVIOUR = Behaviour(
                          Metric(key="error_mean_mm", label="error", unit="mm")),
         scene_columns=("offset",), error_columns=("error_mm",)),
 )
+
+
+#: The same behaviour, whose knowledge is "trained" on the evaluation's workers.
+TRAINING_BEHAVIOUR = dataclasses.replace(
+    BEHAVIOUR, name="fake-training",
+    evaluation=dataclasses.replace(BEHAVIOUR.evaluation, trains_in_parallel=True))
