@@ -1,7 +1,8 @@
 """A behaviour with instant trials for testing the evaluation machinery (no Drake loop).
 
 A trial's row is a pure function of the seed. Two markers steer faults: seed 13 kills its
-worker process the first time (a file in ``CRASH_DIR`` records it), seed 66 always does; a
+worker process the first time (a file in ``CRASH_DIR`` records it), seed 66 always does (only
+when a test sets ``CRASH_DIR``); a
 trial whose seed is in ``INTERRUPT_AT`` raises ``KeyboardInterrupt`` (Ctrl-C).
 """
 
@@ -16,7 +17,8 @@ import numpy as np
 
 from kiel_drake.behaviors.description import Behaviour, Evaluation, Metric, RunOutcome, Target
 
-CRASH_DIR = Path(os.environ.get("KIEL_TEST_CRASH_DIR", "/tmp"))
+#: Where crashes are recorded; ``None`` (the default: in-process runs) never crashes.
+CRASH_DIR: Path | None = None
 INTERRUPT_AT: set[int] = set()
 
 
@@ -37,8 +39,8 @@ class Runner:
         self.trials += 1
         if seed in INTERRUPT_AT:
             raise KeyboardInterrupt
-        marker = CRASH_DIR / f"crashed_{seed}"
-        if seed == 66 or (seed == 13 and not marker.exists()):
+        marker = CRASH_DIR / f"crashed_{seed}" if CRASH_DIR is not None else None
+        if marker is not None and (seed == 66 or (seed == 13 and not marker.exists())):
             marker.touch()
             os._exit(3)
         rng = np.random.default_rng(seed)
