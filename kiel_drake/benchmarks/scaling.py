@@ -21,7 +21,7 @@ import numpy as np
 from kiel_drake.behaviors.registry import get
 from kiel_drake.evaluation import TIMING_COLUMNS, evaluate
 
-__all__ = ["run", "scaling_rows"]
+__all__ = ["run", "scaling_rows", "projection_rows"]
 
 
 def _comparable(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -66,11 +66,40 @@ def scaling_rows(name: str, *, trials: int = 8, seed: int = 100, out: Path,
     return rows
 
 
+def projection_rows(rows: Sequence[dict[str, Any]], *, trials: int = 1000,
+                    machines: Sequence[int] = (1, 4, 16), cores: int = 16
+                    ) -> list[dict[str, Any]]:
+    """A projection on paper: ``trials`` trials on N machines of ``cores`` cores each.
+
+    From the run with the most workers: its time per trial (with every core busy, so memory
+    and cache contention included) and its start-up (the trials' wall time minus
+    ``ceil(trials / workers)`` trial times: Ray actors started, loops built, knowledge
+    shipped). Wall time ≈ start-up + ceil(trials / (N · cores)) · time per trial; it assumes
+    trials of the same length, one worker per core, and a start-up that does not grow with N.
+    """
+    out = []
+    for name in dict.fromkeys(r["behaviour"] for r in rows):
+        widest = max((r for r in rows if r["behaviour"] == name), key=lambda r: r["workers"])
+        per_trial = float(widest["per_trial_s"])
+        rounds = -(-int(widest["trials"]) // int(widest["workers"]))
+        startup = max(0.0, float(widest["trials_wall_s"]) - rounds * per_trial)
+        for n in machines:
+            wall = startup + -(-int(trials) // (n * cores)) * per_trial
+            out.append({"behaviour": name, "machines": n, "cores": n * cores,
+                        "trials": int(trials), "per_trial_s": per_trial,
+                        "startup_s": round(startup, 1), "projected_wall_min": round(wall / 60, 1)})
+    return out
+
+
 def run(*, seed: int = 100, trials: int = 8, log: Callable[[str], None] = print,
         behaviours: Sequence[str] = ("arrange", "fridge"), out: Path = Path("kiel_out")
         ) -> list[dict[str, Any]]:
     """The scaling rows of each behaviour in ``behaviours``."""
+    from kiel_drake.behaviors.description import format_table
+
     rows = []
     for name in behaviours:
         rows += scaling_rows(name, trials=trials, seed=seed, out=out, log=log)
+    log("projection for 1,000 trials on N 16-core machines (from the 2-worker run)\n"
+        + format_table(projection_rows(rows)))
     return rows
