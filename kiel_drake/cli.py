@@ -208,7 +208,14 @@ def command_bench(args) -> int:
 
     bench = get(args.name)
     bench.check_requirements()
-    rows = bench.run(seed=args.seed, trials=args.trials or bench.default_trials, log=_log)
+    extra = {}
+    if args.behaviour is not None:
+        if bench.name != "faults":
+            raise CommandError(f"--behaviour: not an option of 'bench {bench.name}' (only of "
+                               "'bench faults')")
+        extra["behaviour"] = args.behaviour
+    rows = bench.run(seed=args.seed, trials=args.trials or bench.default_trials, log=_log,
+                     **extra)
     _print_table(rows, title=f"bench {bench.name}: {bench.summary}")
     return 0
 
@@ -436,6 +443,9 @@ def _parser() -> argparse.ArgumentParser:
     add_recognition_commands(sub)
     bench.add_argument("--trials", type=_positive_int("--trials"), default=None,
                        help="repetitions / trials (default: the benchmark's)")
+    bench.add_argument("--behaviour", default=None, metavar="NAME[,NAME]",
+                       help="bench faults: the behaviours (default: every one with camera "
+                       "faults)")
     return parser
 
 

@@ -107,6 +107,7 @@ _STAGES = (
               run=_tracking),
     Benchmark(name="evaluate", summary="evaluation wall time with 1 and 2 workers (arrange, "
               "fridge): speedup, overhead per trial, memory", run=_scaling, default_trials=8),
+    Benchmark(name="faults", summary="closed loops under camera faults (--behaviour NAME): success, declared success, false successes/failures", run=lambda **kw: importlib.import_module("kiel_drake.benchmarks.faults").run(**kw), default_trials=10),  # noqa: E501
 )
 
 #: All benchmarks by name: the behaviours' (named like the behaviour) and the stages'.

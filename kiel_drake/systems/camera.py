@@ -262,7 +262,9 @@ class CameraFaults(LeafSystem):
     offset : float
         Time of the first frame change, s (the camera's offset; default 0).
     seed : int
-        Seed of all fault decisions and noise (int >= 0).
+        Seed of all fault decisions and noise (int >= 0): the default of a Context
+        parameter that :meth:`set_seed` changes per episode (one built diagram, another
+        fault pattern per trial).
     """
 
     def __init__(self, spec: FaultSpec, *, period: float, offset: float = 0.0,
@@ -278,39 +280,51 @@ class CameraFaults(LeafSystem):
                 raise ValueError(f"{name} must be a finite number of seconds "
                                  f"{'> 0' if positive else '>= 0'}, got {value!r}")
         self.spec = spec
-        self._seed = _check_seed(seed)
+        self._seed_index = self.DeclareAbstractParameter(AbstractValue.Make(_check_seed(seed)))
         self._input = self.DeclareAbstractInputPort(
             "grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
         self._state = self.DeclareAbstractState(AbstractValue.Make(FaultState()))
-        prerequisites = {self._input.ticket(), self.abstract_state_ticket(self._state)}
+        prerequisites = {self._input.ticket(), self.abstract_state_ticket(self._state),
+                         self.all_parameters_ticket()}
         self.DeclareAbstractOutputPort(
             "grey_image", lambda: AbstractValue.Make(np.zeros((1, 1), np.uint8)),
             self._calc_image, prerequisites_of_calc=prerequisites)
         self.DeclareAbstractOutputPort(
             "faults", lambda: AbstractValue.Make(FrameFaults(0)), self._calc_faults,
-            prerequisites_of_calc={self.abstract_state_ticket(self._state)})
+            prerequisites_of_calc={self.abstract_state_ticket(self._state),
+                                   self.all_parameters_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(float(period), float(offset),
                                                     self._next_frame)
 
-    def _faults(self, state: FaultState) -> FrameFaults:
-        return frame_faults(self.spec, self._seed, state.frame, state.burst_left,
+    def seed(self, context) -> int:
+        """The seed of the faults in this system's ``context``."""
+        return int(context.get_abstract_parameter(self._seed_index).get_value())
+
+    def set_seed(self, context, seed: int) -> None:
+        """Seed the faults in this system's ``context`` (int >= 0; call after a reset)."""
+        context.get_mutable_abstract_parameter(self._seed_index).set_value(_check_seed(seed))
+
+    def _faults(self, context, state: FaultState) -> FrameFaults:
+        return frame_faults(self.spec, self.seed(context), state.frame, state.burst_left,
                             can_freeze=state.last is not None)
 
     def _calc_faults(self, context, output: AbstractValue) -> None:
-        output.set_value(self._faults(context.get_abstract_state(self._state).get_value()))
+        output.set_value(self._faults(context,
+                                      context.get_abstract_state(self._state).get_value()))
 
     def _calc_image(self, context, output: AbstractValue) -> None:
         state = context.get_abstract_state(self._state).get_value()
         image = self._input.Eval(context)
-        faults = self._faults(state)
+        faults = self._faults(context, state)
         if faults.frozen and state.last.shape != image.shape:
             faults = FrameFaults(faults.frame, burst=faults.burst, burst_left=faults.burst_left)
-        output.set_value(apply_faults(image, self.spec, self._seed, faults, state.last))
+        output.set_value(apply_faults(image, self.spec, self.seed(context), faults,
+                                      state.last))
 
     def _next_frame(self, context, state) -> None:
         current = context.get_abstract_state(self._state).get_value()
         shown = self.get_output_port(0).Eval(context)
-        faults = self._faults(current)
+        faults = self._faults(context, current)
         state.get_mutable_abstract_state(self._state).set_value(
             FaultState(current.frame + 1, shown.copy(), faults.burst_left))
 

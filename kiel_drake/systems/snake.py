@@ -9,6 +9,12 @@ Everything that changes lives in the Context: the start (initial points and rule
 abstract parameter that :meth:`Snake.set_start` changes per episode) and the iteration
 (the stepper, the frame it works on and the result, abstract state). A diagram built once
 can run episode after episode from a reset Context.
+
+With ``frame_gate`` (issue 18) the snake starts only on a frame the gate of
+:func:`kiel_drake.vision.plausibility.gate_frame` accepts (not blank, frozen, darker or
+brighter all at once, or a noise burst, checked against the frame before), with impulse
+noise removed; until then it waits for the next frame. The gate's memory is part of the
+abstract state.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import AbstractParameterIndex, BasicVector, LeafSystem
 
+from kiel_drake.vision.plausibility import FrameGate, gate_frame
 from kiel_drake.vision.snake import (
     CombinedSnakeStepper,
     SnakeResult,
@@ -49,12 +56,17 @@ class SnakeStart:
 
 class SnakeState:
     """Abstract state of :class:`Snake`: the frame the snake works on and its stepper (None
-    before the first update), and the final result once the stepper is done."""
+    before the first update), the final result once the stepper is done, and (with a frame
+    gate) the gate's memory and the frames it refused (``skipped``: their reasons)."""
 
     def __init__(self) -> None:
         self.image: np.ndarray | None = None
         self.stepper: SnakeStepper | CombinedSnakeStepper | None = None
         self.result: SnakeResult | None = None
+        self.gate: FrameGate = FrameGate()
+        self.skipped: tuple[str, ...] = ()
+        self.refused: str = ""
+        self.agreement: tuple[float, float] = (float("nan"), float("nan"))
 
     def __deepcopy__(self, memo):
         # Drake copies abstract state for every update; the frame and the image-derived
@@ -62,6 +74,10 @@ class SnakeState:
         new = SnakeState.__new__(SnakeState)
         new.image = self.image
         new.result = self.result
+        new.gate = self.gate  # immutable
+        new.skipped = self.skipped
+        new.refused = self.refused
+        new.agreement = self.agreement
         new.stepper = _copy_stepper(self.stepper) if self.stepper is not None else None
         return new
 
@@ -123,6 +139,15 @@ class Snake(LeafSystem):
         Iterations performed per update.
     period : float
         Update period, s.
+    frame_gate : dict or None
+        None: the snake starts on the first frame. A dict (``{}`` for the defaults): start
+        only on a frame :func:`~kiel_drake.vision.plausibility.gate_frame` accepts, these
+        its keyword arguments (e.g. ``{"check_frozen": False}`` for a noise-free camera).
+    verify : callable or None
+        ``verify(image, result, rule, start_points) -> ((mean, hausdorff), reason)``: the
+        user's check of a found contour on the frame it was found in; a non-empty
+        ``reason`` refuses it (``refused`` in the state, an empty contour, ``converged``
+        0), so that nothing downstream acts on it.
     **snake_kwargs
         Passed to the stepper: ``threshold``, ``max_hits``, ``max_distance``,
         ``max_iterations``, ``jump``, ``background``, ``tol``, ``patience`` and, for
@@ -136,9 +161,20 @@ class Snake(LeafSystem):
         rule: str = "combined",
         iterations_per_update: int = 5,
         period: float = 0.1,
+        frame_gate: dict | None = None,
+        verify=None,
         **snake_kwargs,
     ) -> None:
         super().__init__()
+        if verify is not None and not callable(verify):
+            raise TypeError(f"verify must be callable or None, got {type(verify).__name__}")
+        self._verify = verify
+        if frame_gate is not None and not isinstance(frame_gate, dict):
+            raise TypeError(f"frame_gate must be a dict of gate_frame options or None, got "
+                            f"{type(frame_gate).__name__}")
+        self._gate = None if frame_gate is None else dict(frame_gate)
+        if self._gate is not None:  # the options checked now, not at the first frame
+            gate_frame(FrameGate(), np.full((8, 8), 100, np.uint8), **self._gate)
         initial = check_points(initial_points, None, "initial_points").copy()
         self._check_rule(rule)
         if (
@@ -248,16 +284,29 @@ class Snake(LeafSystem):
             if not self._image_port.HasValue(context):
                 return
             start = self.get_start(context)
-            holder.image = self._image_port.Eval(context)
+            image = self._image_port.Eval(context)
+            if self._gate is not None:
+                verdict = gate_frame(holder.gate, image, **self._gate)
+                holder.gate = verdict.gate
+                if not verdict:
+                    holder.skipped = (*holder.skipped, verdict.reason)
+                    return  # wait for the next frame
+                image = verdict.image
+            holder.image = image
             holder.stepper = self._make_stepper(holder.image, start.points, start.rule)
         holder.stepper.step(self._n)
         if holder.stepper.done:
             holder.result = holder.stepper.result(refine=self._refine)
+            if self._verify is not None and holder.result.found:
+                start = self.get_start(context)
+                holder.agreement, holder.refused = self._verify(
+                    holder.image, holder.result, start.rule, start.points)
 
     def _calc_contour(self, context, output) -> None:
         holder = self.get_snake_state(context)
         if holder.result is not None:
-            points = holder.result.points if holder.result.found else np.zeros((0, 2))
+            found = holder.result.found and not holder.refused
+            points = holder.result.points if found else np.zeros((0, 2))
         elif holder.stepper is not None:
             points = dedupe_closed(holder.stepper.points.astype(float))
         else:
@@ -266,5 +315,6 @@ class Snake(LeafSystem):
 
     def _calc_converged(self, context, output) -> None:
         holder = self.get_snake_state(context)
-        done = holder.result is not None and holder.result.found and holder.result.converged
+        done = (holder.result is not None and holder.result.found and holder.result.converged
+                and not holder.refused)
         output.SetAtIndex(0, 1.0 if done else 0.0)

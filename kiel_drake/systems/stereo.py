@@ -19,6 +19,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from kiel_drake.vision import gripper_tracker as gt
+from kiel_drake.vision.plausibility import FrameGate, gate_frame
 from kiel_drake.vision.stereo import StereoCalibration
 
 __all__ = ["StereoTrackState", "GripperTracker", "StereoReconstructor"]
@@ -40,6 +41,12 @@ class StereoTrackState:
         Per camera: reference point determined geometrically / gripper lost.
     updates : int
         Number of updates run.
+    gates : tuple of FrameGate
+        Per camera, the frame gate's memory (with ``frame_gate``).
+    fresh : (2,) bool ndarray
+        Per camera: this update's frame was accepted and tracked.
+    skipped : (2,) int ndarray
+        Per camera: frames the gate refused so far.
     """
 
     trackers: list | None = None
@@ -48,6 +55,9 @@ class StereoTrackState:
     found: np.ndarray = field(default_factory=lambda: np.zeros(2, bool))
     lost: np.ndarray = field(default_factory=lambda: np.zeros(2, bool))
     updates: int = 0
+    gates: tuple = (FrameGate(), FrameGate())
+    fresh: np.ndarray = field(default_factory=lambda: np.ones(2, bool))
+    skipped: np.ndarray = field(default_factory=lambda: np.zeros(2, int))
 
 
 class GripperTracker(LeafSystem):
@@ -87,6 +97,14 @@ class GripperTracker(LeafSystem):
         An object is held between the fingers (top-face heuristic of Fig. 16).
     tracker_options : dict, optional
         Further keyword arguments of the pure tracker (search radii, scores).
+    frame_gate : dict or None
+        None: every frame is tracked. A dict (``{}``: the defaults; issue 18): each frame
+        first passes :func:`~kiel_drake.vision.plausibility.gate_frame` with these keyword
+        arguments (its memory primed one period before ``start_time``); a camera whose
+        frame is refused (blank, frozen, a brightness jump, a noise burst) is not updated
+        and ``image_points`` is NaN for that update, so that nothing downstream decides on
+        it (the attractor holds its command); impulse noise is removed from accepted
+        frames.
     """
 
     def __init__(
@@ -99,8 +117,18 @@ class GripperTracker(LeafSystem):
         patch_size: int = 49,
         grasped: bool = False,
         tracker_options: dict | None = None,
+        frame_gate: dict | None = None,
     ) -> None:
         super().__init__()
+        if frame_gate is not None and not isinstance(frame_gate, dict):
+            raise TypeError(f"frame_gate must be a dict of gate_frame options or None, got "
+                            f"{type(frame_gate).__name__}")
+        self._gate = None if frame_gate is None else dict(frame_gate)
+        if self._gate is not None:  # the options checked now, not at the first frame
+            gate_frame(FrameGate(), np.full((8, 8), 100, np.uint8), **self._gate)
+        self._period = float(period)
+        self._prime_time = 0.0 if self._gate is None else \
+            (self._gate.get("max_frozen", 2) + 1) * self._period
         pts = np.asarray(initial_points, dtype=float)
         if pts.shape != (2, 2) or not np.all(np.isfinite(pts)):
             raise ValueError(
@@ -142,29 +170,52 @@ class GripperTracker(LeafSystem):
     def _get(self, context) -> StereoTrackState:
         return context.get_abstract_state(self._state).get_value()
 
+    def _prime(self, context, state) -> None:
+        """The frames before the start: the gates see frames to check the first against
+        (and, for a still scene, enough identical ones that the first is accepted)."""
+        old = self._get(context)
+        gates = tuple(gate_frame(g, self.get_input_port(k).Eval(context), **self._gate).gate
+                      for k, g in enumerate(old.gates))
+        state.get_mutable_abstract_state(self._state).set_value(
+            StereoTrackState(points=old.points.copy(), gates=gates))
+
     def _update(self, context, state) -> None:
-        if context.get_time() < self._start - 1e-9:
+        t = context.get_time()
+        if t < self._start - 1e-9:
+            if self._gate is not None and t >= self._start - self._prime_time - 1e-9:
+                self._prime(context, state)
             return
         old = self._get(context)
         images = [self.get_input_port(k).Eval(context) for k in (0, 1)]
         new = StereoTrackState(
-            trackers=None if old.trackers is None else copy.deepcopy(old.trackers),
+            trackers=[None, None] if old.trackers is None else copy.deepcopy(old.trackers),
             results=[None, None],
             points=old.points.copy(),
             found=np.zeros(2, bool),
             lost=np.zeros(2, bool),
             updates=old.updates + 1,
+            gates=old.gates,
+            fresh=np.ones(2, bool),
+            skipped=old.skipped.copy(),
         )
-        starting = new.trackers is None
-        if starting:
-            new.trackers = [None, None]
+        gates = list(old.gates)
         for k, image in enumerate(images):
             if not isinstance(image, np.ndarray) or image.ndim != 2 or min(image.shape) < 16:
                 raise ValueError(
                     f"{self.get_input_port(k).get_name()} must carry an (H, W) uint8 image, "
                     f"got {getattr(image, 'shape', type(image).__name__)}"
                 )
-            if starting:
+            if self._gate is not None:
+                verdict = gate_frame(gates[k], image, **self._gate)
+                gates[k] = verdict.gate
+                if not verdict:  # not used: wait for the next frame
+                    new.fresh[k] = False
+                    new.skipped[k] += 1
+                    if old.results[k] is not None:
+                        new.lost[k] = old.lost[k]
+                    continue
+                image = verdict.image
+            if new.trackers[k] is None:
                 initial = context.get_numeric_parameter(self._initial).get_value()
                 new.trackers[k] = gt.GripperTracker.from_image(
                     image, initial.reshape(2, 2)[k], self._patch, grasped=self._grasped,
@@ -177,10 +228,15 @@ class GripperTracker(LeafSystem):
             new.points[k] = res.point
             new.found[k] = res.found
             new.lost[k] = res.lost
+        new.gates = tuple(gates)
         state.get_mutable_abstract_state(self._state).set_value(new)
 
     def _calc_points(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._get(context).points.ravel())
+        s = self._get(context)
+        if s.fresh.all():
+            output.SetFromVector(s.points.ravel())
+        else:  # a refused frame: no measurement this update
+            output.SetFromVector(np.full(4, np.nan))
 
     def _calc_found(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._get(context).found.astype(float))

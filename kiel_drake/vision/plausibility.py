@@ -18,18 +18,31 @@ frame does not make it look like a scene.
 The frozen-frame test is only meaningful for a camera with sensor noise: a noise-free
 simulated camera looking at a still scene delivers identical frames legitimately; pass
 ``check_frozen=False`` for it. Hand-written (a few lines of numpy and OpenCV).
+
+A loop keeps a :class:`FrameGate` in its Context and passes every new frame through
+:func:`gate_frame`, which first removes impulse noise (:func:`remove_impulse_noise`: only
+when it is there, so a clean camera's frames are used untouched), then accepts the frame
+for a decision only when it is plausible *against the previous accepted frame*: not blank,
+not identical to the frame before it, no global brightness jump and no jump of the noise
+level (:func:`noise_level`; a noise burst). The first frame of an episode is only taken as
+the reference a second frame is checked against. A change that persists (the same new
+brightness or noise level over ``reanchor`` frames in a row, or more than ``max_frozen``
+identical frames: a still scene seen by a camera without sensor noise) is accepted as the
+new normal. What is constant from the start (every frame darker, every frame noisy) is no
+jump and passes.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
 from kiel_drake.vision.images import check_image_size
 
-__all__ = ["FrameCheck", "frame_is_plausible"]
+__all__ = ["FrameCheck", "FrameGate", "GateResult", "frame_is_plausible", "gate_frame",
+           "noise_level", "remove_impulse_noise"]
 
 
 @dataclass(frozen=True)
@@ -133,3 +146,182 @@ def frame_is_plausible(
     if abs(gain - 1.0) > max_gain_change:
         return FrameCheck(False, f"brightness jump (×{gain:.2f} of the previous frame)", gain)
     return FrameCheck(True, "", gain)
+
+
+# --------------------------------------------------------------------------- the gate
+#: Immerkær's noise kernel (the difference of two Laplacians): zero on linear ramps, std 6σ
+#: on white noise of std σ.
+_NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+
+
+def noise_level(image: np.ndarray, step: int = 2) -> float:
+    """Robust estimate of the std (grey levels) of white sensor noise in ``image``.
+
+    Immerkær's kernel (J. Immerkær, "Fast noise variance estimation", CVIU 64(2), 1996)
+    filtered with ``cv2.filter2D``; the median absolute response (over every ``step``-th
+    pixel) instead of the mean, so that object edges, a minority of the pixels, leave the
+    estimate alone: σ ≈ median|N∗I| / (0.6745 · 6).
+    """
+    image = _grey("image", image)
+    response = cv2.filter2D(image.astype(np.float32), -1, _NOISE_KERNEL,
+                            borderType=cv2.BORDER_REFLECT)[1:-1:step, 1:-1:step]
+    return float(np.median(np.abs(response)) / (0.6745 * 6.0))
+
+
+def remove_impulse_noise(image: np.ndarray, *, jump: int = 60, min_fraction: float = 0.002
+                         ) -> tuple[np.ndarray, float]:
+    """Salt-and-pepper pixels replaced by their 3×3 median, when there are any.
+
+    An impulse is a saturated pixel (0 or 255) that differs from the median of its 3×3
+    neighbourhood (``cv2.medianBlur``) by at least ``jump`` grey levels. When their fraction
+    of the image is below ``min_fraction`` (a clean camera: at most a few saturated
+    highlights) the image is returned unchanged; otherwise only the impulse pixels are
+    replaced, every other pixel keeps its value. Returns (image, impulse fraction).
+    """
+    image = _grey("image", image)
+    if not 0 <= jump <= 255:
+        raise ValueError(f"jump must lie in [0, 255], got {jump!r}")
+    if not 0.0 <= min_fraction <= 1.0:
+        raise ValueError(f"min_fraction must lie in [0, 1], got {min_fraction!r}")
+    median = cv2.medianBlur(image, 3)
+    saturated = (image == 0) | (image == 255)
+    impulse = saturated & (np.abs(image.astype(np.int16) - median.astype(np.int16)) >= jump)
+    fraction = float(np.count_nonzero(impulse)) / impulse.size
+    if fraction < min_fraction:
+        return image, fraction
+    clean = image.copy()
+    clean[impulse] = median[impulse]
+    return clean, fraction
+
+
+@dataclass(frozen=True)
+class FrameGate:
+    """What a loop remembers of its camera between frames (keep it in the Context).
+
+    Attributes
+    ----------
+    reference : (H, W) uint8 or None
+        The last accepted frame (impulse noise removed), None before the first frame.
+    reference_noise : float
+        Its :func:`noise_level`.
+    last : (H, W) uint8 or None
+        The previous non-blank frame as delivered (for the frozen test).
+    last_clean : (H, W) uint8 or None
+        The same with impulse noise removed (for the persistence test).
+    rejected : int
+        Frames not accepted in a row.
+    agreeing : int
+        Rejected non-blank frames in a row that agree with the one before them.
+    accepted : int
+        Frames accepted so far.
+    """
+
+    reference: np.ndarray | None = None
+    reference_noise: float = 0.0
+    last: np.ndarray | None = None
+    last_clean: np.ndarray | None = None
+    rejected: int = 0
+    agreeing: int = 0
+    accepted: int = 0
+
+
+@dataclass(frozen=True)
+class GateResult:
+    """What :func:`gate_frame` says of a frame; true in a boolean context if accepted.
+
+    ``image`` is the frame to decide on (impulse noise removed), ``reason`` why it was not
+    accepted, ``gate`` the state to keep for the next frame, ``impulses`` the fraction of
+    salt-and-pepper pixels found.
+    """
+
+    accepted: bool
+    image: np.ndarray
+    reason: str
+    gate: FrameGate
+    impulses: float = 0.0
+
+    def __bool__(self) -> bool:
+        return self.accepted
+
+
+def _agree(image: np.ndarray, noise: float, other: np.ndarray, other_noise: float,
+           max_gain_change: float, max_noise_ratio: float, noise_margin: float) -> str:
+    """Why ``image`` does not agree with ``other`` (``""`` if it does)."""
+    check = frame_is_plausible(image, other, max_gain_change=max_gain_change,
+                               check_frozen=False)
+    if not check:
+        return check.reason
+    if noise > max_noise_ratio * other_noise + noise_margin:
+        return (f"noise burst (noise {noise:.1f} against {other_noise:.1f} grey levels "
+                f"before)")
+    return ""
+
+
+def gate_frame(gate: FrameGate, image: np.ndarray, *, check_frozen: bool = True,
+               max_frozen: int = 2, reanchor: int = 6, max_gain_change: float = 0.12,
+               max_noise_ratio: float = 1.6, noise_margin: float = 2.0) -> GateResult:
+    """Pass a new frame through the gate (see the module docstring).
+
+    Parameters
+    ----------
+    gate : FrameGate
+        What the loop kept from the previous frames (``FrameGate()`` at the start).
+    image : (H, W) uint8
+        The new frame.
+    check_frozen : bool
+        Refuse a frame identical to the previous one.
+    max_frozen : int
+        Identical frames refused in a row; the next identical one is accepted (a still
+        scene seen by a camera without sensor noise), >= 0.
+    reanchor : int
+        Rejected frames in a row that agree with each other after which the change is
+        taken as the new normal (>= 1).
+    max_gain_change, max_noise_ratio, noise_margin : float
+        A frame agrees with the reference when its global brightness ratio lies within
+        ``1 ± max_gain_change`` and its noise level is at most ``max_noise_ratio`` times
+        the reference's plus ``noise_margin`` grey levels.
+    """
+    if not isinstance(gate, FrameGate):
+        raise TypeError(f"gate must be a FrameGate, got {type(gate).__name__}")
+    image = _grey("image", image)
+    if isinstance(reanchor, bool) or not isinstance(reanchor, (int, np.integer)) or reanchor < 1:
+        raise ValueError(f"reanchor must be an int >= 1, got {reanchor!r}")
+    if isinstance(max_frozen, bool) or not isinstance(max_frozen, (int, np.integer)) \
+            or max_frozen < 0:
+        raise ValueError(f"max_frozen must be an int >= 0, got {max_frozen!r}")
+    clean, impulses = remove_impulse_noise(image)
+
+    def reject(reason: str, **changes) -> GateResult:
+        new = replace(gate, rejected=gate.rejected + 1, **changes)
+        return GateResult(False, clean, reason, new, impulses)
+
+    blank = frame_is_plausible(clean)
+    if not blank:
+        return reject(blank.reason, agreeing=0)
+    if gate.last is not None and gate.last.shape != image.shape:
+        return reject(f"size changed ({gate.last.shape} -> {image.shape})", last=image.copy(),
+                      last_clean=clean.copy(), agreeing=0, reference=None)
+    if check_frozen and gate.last is not None and np.array_equal(image, gate.last):
+        if gate.agreeing < max_frozen:
+            return reject("frozen (identical to the previous frame)",
+                          agreeing=gate.agreeing + 1)
+        # a still scene seen by a camera without sensor noise: accept it
+    noise = noise_level(clean)
+    image_copy, clean_copy = image.copy(), clean.copy()
+    if gate.reference is None:
+        return reject("first frame: kept to check the next one against", reference=clean_copy,
+                      reference_noise=noise, last=image_copy, last_clean=clean_copy,
+                      agreeing=0)
+    reason = _agree(clean, noise, gate.reference, gate.reference_noise, max_gain_change,
+                    max_noise_ratio, noise_margin)
+    if reason and gate.last_clean is not None:
+        persists = _agree(clean, noise, gate.last_clean, noise_level(gate.last_clean),
+                          max_gain_change, max_noise_ratio, noise_margin) == ""
+        if not (persists and gate.agreeing + 1 >= reanchor):
+            return reject(reason, last=image_copy, last_clean=clean_copy,
+                          agreeing=gate.agreeing + 1 if persists else 0)
+    elif reason:
+        return reject(reason, last=image_copy, last_clean=clean_copy, agreeing=0)
+    new = FrameGate(reference=clean_copy, reference_noise=noise, last=image_copy,
+                    last_clean=clean_copy, rejected=0, agreeing=0, accepted=gate.accepted + 1)
+    return GateResult(True, clean, "", new, impulses)

@@ -44,6 +44,10 @@ def result_row(result: BoundaryResult) -> dict[str, Any]:
         "path_rms_mm": result.path_rms_mm, "path_max_mm": result.path_max_mm,
         "largest_gap_mm": result.largest_gap_mm, "moved_mm": result.objects_moved_mm,
         "sim_s": result.sim_time, "wall_s": result.wall_time,
+        "declared_success": result.declared_success, "declared_reason": result.declared_reason,
+        "frames_skipped": result.frames_skipped,
+        "agreement_mean_px": result.agreement_px[0],
+        "agreement_hausdorff_px": result.agreement_px[1],
     }
 
 

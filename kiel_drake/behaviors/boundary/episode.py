@@ -8,9 +8,17 @@ scene's objects at their poses in the Context and leaves the others parked 5 m b
 table (their default pose: they fall freely there, out of view, touching nothing), so that
 scene after scene runs without rebuilding the diagram.
 
-The grey camera's noise comes from its own generator (``GreyCamera(seed=0)``), which the
-Context does not reset (see ``systems/camera.py``): with ``camera.noise_std > 0`` a second
-episode in one loop sees another noise pattern than the same episode alone.
+The grey camera's noise is a pure function of (seed 0, frame time) (``systems/camera.py``).
+With ``camera_faults`` (issue 18) a :class:`~kiel_drake.systems.camera.CameraFaults` stage
+sits between the grey camera and the snake, seeded per episode in the Context (the trial's
+seed); the snake then starts only on a frame its gate accepts (not blank, frozen, with a
+brightness jump or a noise burst; impulse noise removed) and waits for the next otherwise.
+
+What the loop itself believes (``declared_success``): the snake converged on a boundary,
+its contour agrees with the object segmented in the snake's own frame
+(:func:`~kiel_drake.behaviors.boundary.selfcheck.contour_agreement`, within the rule's
+bounds), and the follower went round. A contour that does not agree is refused before the
+arm moves: the loop declares failure and the arm stays home.
 
 Ground truth (the objects' placed outlines, the arm's measured joint angles) is read only
 to measure the result (:mod:`.measure`).
@@ -21,6 +29,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -37,6 +46,7 @@ from kiel_drake.behaviors.boundary.measure import (
 )
 from kiel_drake.behaviors.boundary.scenario import BoundaryScenario
 from kiel_drake.behaviors.boundary.scene import BoundaryObject, BoundaryScene
+from kiel_drake.behaviors.boundary.selfcheck import contour_agreement
 from kiel_drake.robot.motion import yaw_of
 from kiel_drake.robot.scenario_edit import with_objects
 from kiel_drake.robot.station import (
@@ -47,7 +57,7 @@ from kiel_drake.robot.station import (
     station_plant,
 )
 from kiel_drake.systems.boundary import BoundaryFollower, FollowerStatus
-from kiel_drake.systems.camera import GreyCamera
+from kiel_drake.systems.camera import CameraFaults, GreyCamera
 from kiel_drake.systems.snake import Snake
 from kiel_drake.vision.plane import PlaneCalibration
 
@@ -102,6 +112,14 @@ class BoundaryResult:
     tool_height: float
     sim_time: float
     wall_time: float
+    #: What the loop itself believes: the snake's contour agreed with its own frame and the
+    #: arm went round (never read from ground truth), and why not.
+    declared_success: bool = False
+    declared_reason: str = ""
+    #: Frames the snake's gate refused before it started, and the contour's agreement
+    #: (mean, Hausdorff px) with the object segmented in the snake's frame.
+    frames_skipped: int = 0
+    agreement_px: tuple[float, float] = (float("nan"), float("nan"))
 
     @property
     def reason(self) -> str:
@@ -146,12 +164,21 @@ class BoundaryLoop:
         noise = scenario.camera
         self._grey = builder.AddNamedSystem("grey", GreyCamera(
             noise_std=noise.noise_std, salt_pepper=noise.salt_pepper, seed=0))
+        spec = scenario.camera_faults.spec()
+        self._faults = None
+        if spec.active:
+            self._faults = builder.AddNamedSystem("camera_faults", CameraFaults(
+                spec, period=1.0 / float(st.cameras[0].fps)))
         sn = scenario.snake
         # A placeholder start; every episode sets its own in the Context.
         placeholder = np.array([[1.0, 1.0], [10.0, 1.0], [10.0, 10.0]])
+        # the gate's frozen test needs sensor noise (a noise-free camera repeats itself)
+        gate = {"check_frozen": noise.noise_std > 0 or spec.noise > 0}
         self._snake = builder.AddNamedSystem("snake", Snake(
             placeholder, rule="combined", iterations_per_update=sn.iterations_per_update,
-            period=sn.period, threshold=sn.threshold, max_hits=sn.max_hits))
+            period=sn.period, frame_gate=gate, verify=partial(
+                contour_agreement, threshold=sn.threshold),
+            threshold=sn.threshold, max_hits=sn.max_hits))
         fo = scenario.follower
         self._follower = builder.AddNamedSystem("boundary_follower", BoundaryFollower(
             calibration, q0, plane_z=self.plane_z, height=fo.height, speed=fo.speed,
@@ -159,7 +186,11 @@ class BoundaryLoop:
         self._logger = builder.AddNamedSystem("joint_log", VectorLogSink(12, _LOG_PERIOD))
         camera = st.cameras[0].name
         builder.Connect(self._station.GetOutputPort(f"{camera}.rgba"), self._grey.get_input_port())
-        builder.Connect(self._grey.get_output_port(), self._snake.GetInputPort("grey_image"))
+        image = self._grey.get_output_port()
+        if self._faults is not None:
+            builder.Connect(image, self._faults.get_input_port())
+            image = self._faults.GetOutputPort("grey_image")
+        builder.Connect(image, self._snake.GetInputPort("grey_image"))
         builder.Connect(self._snake.GetOutputPort("contour"),
                         self._follower.GetInputPort("contour"))
         builder.Connect(self._snake.GetOutputPort("converged"),
@@ -207,6 +238,8 @@ class BoundaryLoop:
                                self.scenario.snake.start_spacing)
         snake_context = self._snake.GetMyMutableContextFromRoot(context)
         self._snake.set_start(snake_context, start, scene.rule)
+        if self._faults is not None:
+            self._faults.set_seed(self._faults.GetMyMutableContextFromRoot(context), int(seed))
         self._logger.GetMutableLog(self._logger.GetMyMutableContextFromRoot(context)).Clear()
         self._simulator.Initialize()
 
@@ -223,16 +256,28 @@ class BoundaryLoop:
             (self.station_scenario.cameras[0].height, self.station_scenario.cameras[0].width),
             np.uint8)
         followed = False
+        went_round = False
         tips = np.zeros((0, 3))
         if follow and status.phase == "follow":
             end = status.t0 + status.duration if home else status.end_follow
             self._simulator.AdvanceTo(end + 0.1)
+            went_round = self._status(context).phase in ("follow", "done") and \
+                context.get_time() >= status.end_follow
             log = self._logger.GetLog(self._logger.GetMyContextFromRoot(context))
             times, states = log.sample_times(), log.data().T
             during = (times >= status.start_follow) & (times <= status.end_follow)
             tips = tip_positions(states[during, :6])
             followed = len(tips) > 0
         wall = time.perf_counter() - wall
+        refused = snake_state.refused
+        if refused:
+            declared = refused
+        elif status.phase == "failed" or status.phase == "wait":
+            declared = status.message or "no boundary found in time"
+        elif follow and not went_round:
+            declared = "the arm did not go round"
+        else:
+            declared = ""
 
         # ---- measuring only: ground truth.
         truth = scene.truth()
@@ -252,7 +297,9 @@ class BoundaryLoop:
             initial_points=start, contour=contour,
             planned_path=np.zeros((0, 2)) if status.path is None else np.array(status.path),
             tip_path=tips, plane_z=self.plane_z, tool_height=self.scenario.follower.height,
-            sim_time=context.get_time() - start_time, wall_time=wall)
+            sim_time=context.get_time() - start_time, wall_time=wall,
+            declared_success=declared == "", declared_reason=declared,
+            frames_skipped=len(snake_state.skipped), agreement_px=snake_state.agreement)
 
     def _final_poses(self, context, objects: Sequence[BoundaryObject]) -> dict[str, Pose2]:
         poses = self._station.GetOutputPort("body_poses").Eval(

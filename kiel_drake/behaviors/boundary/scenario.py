@@ -22,6 +22,7 @@ from kiel_drake.behaviors.boundary.scene import (
     RandomScenes,
     SnakeSettings,
 )
+from kiel_drake.robot.faults_config import CameraFaultsConfig
 from kiel_drake.robot.scenario_files import load_layered
 from kiel_drake.robot.station import Scenario, default_scenario_path, load_scenario
 
@@ -46,6 +47,8 @@ class BoundaryScenario:
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
     #: The random scenes of ``evaluate``.
     random: RandomScenes = field(default_factory=RandomScenes)
+    #: Faults of the overhead camera (issue 18; ``--faults`` sets them): seeded per trial.
+    camera_faults: CameraFaultsConfig = field(default_factory=CameraFaultsConfig)
 
     def validate(self, where: str) -> None:
         """Raise :class:`~kiel_drake.robot.station.ScenarioError` naming the field and the
@@ -53,6 +56,7 @@ class BoundaryScenario:
         check_scenario(where, station=self.station, scenes=self.scenes, camera=self.camera,
                        snake=self.snake, follower=self.follower,
                        calibration=self.calibration, random=self.random)
+        self.camera_faults.validate(where, "camera_faults.")
 
 
 def load_boundary_scenario(path: str | Path | None = None,

@@ -31,10 +31,14 @@ from kiel_drake.behaviors.spanner.measurement import (
 from kiel_drake.behaviors.spanner.scene import HANDLE_WIDTH, SpannerPose, SpannerSettings, grasp_tcp
 from kiel_drake.robot.motion import MotionPlan
 
-__all__ = ["GRIP_SQUEEZE", "ApplicationResult", "grasp_plan", "SpannerApplications"]
+__all__ = ["GRIP_SQUEEZE", "DECLARED_PATH_MM", "ApplicationResult", "grasp_plan",
+           "SpannerApplications"]
 
 #: The fingers are commanded this far (m) below the handle's width: a gentle grip.
 GRIP_SQUEEZE = 0.01
+#: The loop calls its run a success when its measured path stayed this close (mm) to the
+#: placed nodes (the evaluation's bound on the true path is 2 mm).
+DECLARED_PATH_MM = 2.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,6 +72,13 @@ class ApplicationResult:
     tracking_found: float
     sim_time: float
     wall_time: float
+    #: What the loop itself believes (from its cameras, never ground truth): it reached the
+    #: last node without stopping, and its measured reference points stayed within
+    #: ``DECLARED_PATH_MM`` of its placed nodes; why not; that largest distance (m).
+    declared_success: bool = False
+    declared_reason: str = ""
+    measured_deviation: float = float("nan")
+    frames_skipped: int = 0
 
     @property
     def stereo_error(self) -> np.ndarray:
@@ -102,13 +113,14 @@ class SpannerApplications:
         self.loop = AttractionLoop(scenario, knowledge.calibration, structure, grasped=True,
                                    with_spanner=True, node_count=count, meshcat=meshcat)
 
-    def run(self, pose: SpannerPose, *, log=None) -> ApplicationResult:
-        """Grasp the handle at ``pose`` and execute the learned structure from there."""
+    def run(self, pose: SpannerPose, *, log=None, seed: int = 0) -> ApplicationResult:
+        """Grasp the handle at ``pose`` and execute the learned structure from there
+        (``seed``: the camera faults', if the scenario has any)."""
         station = self.scenario.station
         plan = grasp_plan(pose, np.asarray(station.q0, float), station.gripper_opening0,
                           tuple(self.scenario.application.grasp_durations))
         phi_xy = pose.angle - self.knowledge.demonstration_pose.angle
-        episode = self.loop.run(plan, phi_xy=phi_xy, spanner=pose, log=log)
+        episode = self.loop.run(plan, phi_xy=phi_xy, spanner=pose, log=log, fault_seed=seed)
         status = episode.status
         history = status.history
         times = np.array([h[0] for h in history])
@@ -125,7 +137,21 @@ class SpannerApplications:
         following = (polyline_distance(path, nodes)[0] if len(nodes) >= 2 and len(path)
                      else np.zeros(0))
         done = bool(status.done)
-        message = "done" if done else f"stopped at node {status.target_index} (timeout)"
+        if episode.stopped:
+            message = f"stopped at node {status.target_index}: {episode.stopped}"
+        else:
+            message = "done" if done else f"stopped at node {status.target_index} (timeout)"
+        # ---- the loop's own account: its measurements against its own placed nodes
+        own = (polyline_distance(measured[1:], status.nodes)[0]
+               if status.started and len(status.nodes) >= 2 and len(measured) > 1
+               else np.zeros(0))
+        own_max = float(own.max()) if len(own) else float("nan")
+        if not done or episode.stopped:
+            declared = message
+        elif not own_max * 1e3 <= DECLARED_PATH_MM:
+            declared = f"measured path {own_max * 1e3:.2f} mm off the nodes"
+        else:
+            declared = ""
         return ApplicationResult(
             pose=pose, done=done, message=message, times=times, measured=measured,
             commanded=commanded, truth_at_updates=truth_at, nodes=nodes, path=path,
@@ -137,4 +163,6 @@ class SpannerApplications:
             skipped=tuple(status.attractor.skipped if status.attractor else ()),
             tracking_found=float(np.mean(episode.found_both)) if len(episode.found_both)
             else 0.0,
-            sim_time=episode.sim_time, wall_time=episode.wall_time)
+            sim_time=episode.sim_time, wall_time=episode.wall_time,
+            declared_success=declared == "", declared_reason=declared,
+            measured_deviation=own_max, frames_skipped=episode.frames_skipped)

@@ -225,6 +225,7 @@ def check_scenario(s: SpannerSettings, where: str) -> None:
         _fail(where, "station.cameras", f"needs the left and right camera, got "
               f"{len(s.station.cameras)}")
     d, a, o = s.demonstration, s.application, s.obstacle
+    s.camera_faults.validate(where, "camera_faults.")
     if not 2 <= d.steps <= 200:
         _fail(where, "demonstration.steps", f"must lie in [2, 200], got {d.steps}")
     _finite(where, "demonstration.step_deg", d.step_deg, 0.0, 10.0, open_low=True)

@@ -158,7 +158,7 @@ class SpannerTrials:
 
     def run_trial(self, seed: int) -> dict[str, Any]:
         pose = random_pose(self.scenario, seed)
-        r = self.applications.run(pose)
+        r = self.applications.run(pose, seed=seed)
         dev = 1e3 * float(r.path_deviation.max()) if len(r.path) else float("nan")
         turn = math.degrees(r.screw_turn)
         reasons = [] if r.done else [r.message]
@@ -176,6 +176,9 @@ class SpannerTrials:
             else float("nan"),
             "start_error_mm": 1e3 * r.start_error,
             "screw_deg": turn, "skipped": len(r.skipped),
+            "declared_success": r.declared_success, "declared_reason": r.declared_reason,
+            "measured_dev_max_mm": 1e3 * r.measured_deviation,
+            "frames_skipped": r.frames_skipped,
             "sim_s": r.sim_time, "wall_s": r.wall_time,
         }
 

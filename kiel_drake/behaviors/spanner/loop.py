@@ -15,6 +15,12 @@ application's orientation φ_xy and where the tracker starts — is set in the C
 ``SetDefaultContext``, so one diagram runs episode after episode and each episode is the
 same as in a fresh diagram. Ground truth (the arm's joint angles, the screw angle) is
 logged for measuring only.
+
+With ``camera_faults`` (issue 18) a :class:`~kiel_drake.systems.camera.CameraFaults` stage
+follows each grey camera, seeded per episode in the Context (``fault_seed``: the left
+camera 2·seed, the right 2·seed + 1, independent faults); the tracker then gates every
+frame (:func:`~kiel_drake.vision.plausibility.gate_frame`) and gives no measurement for a
+refused one, so the attractor holds its command until the next good pair.
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ from kiel_drake.behaviors.spanner.scene import (
 from kiel_drake.planning.trajectory import TrajectoryStructure
 from kiel_drake.robot.motion import MotionPlan
 from kiel_drake.robot.station import build_station, station_plant
-from kiel_drake.systems.camera import GreyCamera
+from kiel_drake.systems.camera import CameraFaults, GreyCamera
 from kiel_drake.systems.stereo import GripperTracker, StereoReconstructor
 from kiel_drake.systems.trajectory import (
     ArmCommander,
@@ -75,6 +81,10 @@ class EpisodeLog:
     spanner_final: tuple[float, float, float] | None
     sim_time: float
     wall_time: float
+    #: Frames the tracker's gate refused (left + right), and why the loop itself stopped
+    #: early (``""``: it did not; e.g. the gripper lost in a camera). Not ground truth.
+    frames_skipped: int = 0
+    stopped: str = ""
 
 
 def _log_message(log, text: str) -> None:
@@ -115,16 +125,27 @@ class AttractionLoop:
         builder = DiagramBuilder()
         station = builder.AddNamedSystem("station", build_station(station_scenario,
                                                                   meshcat=meshcat))
-        greys = []
+        spec = scenario.camera_faults.spec()
+        images, self.faults = [], []
         for name in ("left", "right"):
             grey = builder.AddNamedSystem(f"{name}.grey", GreyCamera())
             builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
-            greys.append(grey)
+            image = grey.get_output_port()
+            if spec.active:
+                faults = builder.AddNamedSystem(f"{name}.faults", CameraFaults(
+                    spec, period=a.period))
+                builder.Connect(image, faults.get_input_port())
+                image = faults.GetOutputPort("grey_image")
+                self.faults.append(faults)
+            images.append(image)
+        # the grey cameras have no sensor noise: a frozen frame is told from a still scene
+        # only while the arm moves (see gate_frame's max_frozen)
         self.tracker = builder.AddNamedSystem("tracker", GripperTracker(
             np.zeros((2, 2)), period=a.period, offset=0.001, start_time=self.handover,
-            patch_size=PATCH, grasped=grasped))
-        builder.Connect(greys[0].get_output_port(), self.tracker.GetInputPort("left_image"))
-        builder.Connect(greys[1].get_output_port(), self.tracker.GetInputPort("right_image"))
+            patch_size=PATCH, grasped=grasped,
+            frame_gate={} if spec.active else None))
+        builder.Connect(images[0], self.tracker.GetInputPort("left_image"))
+        builder.Connect(images[1], self.tracker.GetInputPort("right_image"))
         recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
         builder.Connect(self.tracker.GetOutputPort("image_points"), recon.get_input_port())
         self.attractor = builder.AddNamedSystem("attractor", TrajectoryAttractor(
@@ -158,11 +179,13 @@ class AttractionLoop:
         self.plant.GetJointByName(body.name(), body.model_instance()).Lock(plant_context)
 
     def run(self, plan: MotionPlan, *, phi_xy: float, spanner: SpannerPose | None = None,
-            obstacle: RigidTransform | None = None, log=None, context=None) -> EpisodeLog:
+            obstacle: RigidTransform | None = None, log=None, context=None,
+            fault_seed: int = 0) -> EpisodeLog:
         """One episode from a reset Context: the prepared ``plan`` (at most until the
         hand-over time), then the attractor with the structure turned by ``phi_xy``.
 
-        ``context``: run in this Context of :attr:`diagram` (default: the loop's own)."""
+        ``context``: run in this Context of :attr:`diagram` (default: the loop's own);
+        ``fault_seed``: the seed of the camera faults (if the scenario has any)."""
         if plan.duration > self.handover + 1e-9:
             raise ValueError(f"the prepared motion takes {plan.duration:.2f} s, longer than "
                              f"the hand-over at {self.handover:.2f} s")
@@ -191,16 +214,26 @@ class AttractionLoop:
         self.attractor.set_orientation(sub(self.attractor, context), phi_xy)
         self.tracker.set_initial_points(sub(self.tracker, context),
                                         predicted_image_points(self.calibration, plan.q_end))
+        for k, faults in enumerate(self.faults):
+            faults.set_seed(sub(faults, context), 2 * int(fault_seed) + k)
         for logger in (self._arm_log, self._found_log):
             logger.FindMutableLog(context).Clear()
         simulator.Initialize()
         att_context = self.attractor.GetMyContextFromRoot(context)
         end = self.handover + float(self.scenario.application.timeout)
-        t, done_at = 0.0, None
+        tracker_context = self.tracker.GetMyContextFromRoot(context)
+        t, done_at, stopped = 0.0, None, ""
         while t < end:
             t = min(t + 0.5, end)
             simulator.AdvanceTo(t)
             status = self.attractor.status(att_context)
+            track = self.tracker.GetOutputPort("track_state").Eval(tracker_context)
+            if t > self.handover and not status.done and track.lost.any():
+                # the loop declares failure and stops: the arm is not driven any further
+                cameras = [n for n, x in zip(("left", "right"), track.lost, strict=True) if x]
+                stopped = f"the gripper was lost in the {' and '.join(cameras)} camera"
+                _log_message(log, f"  t={t:.1f}s {stopped}: stopped")
+                break
             if status.done and done_at is None:
                 done_at = t
             if done_at is not None and t >= done_at + 0.5:
@@ -223,4 +256,6 @@ class AttractionLoop:
             found_both=found.data()[:, after].min(axis=0) > 0.5 if after.any()
             else np.zeros(0, bool),
             screw_angle=screw, spanner_final=final, sim_time=float(context.get_time()),
-            wall_time=time.perf_counter() - wall)
+            wall_time=time.perf_counter() - wall,
+            frames_skipped=int(self.tracker.GetOutputPort("track_state").Eval(
+                tracker_context).skipped.sum()), stopped=stopped)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
+from kiel_drake.robot.faults_config import CameraFaultsConfig
 from kiel_drake.robot.kinematics import forward_kinematics, inverse_kinematics
 from kiel_drake.robot.scenario_edit import model_names, with_model
 from kiel_drake.robot.station import Scenario
@@ -196,6 +197,9 @@ class SpannerSettings:
     obstacle: ObstacleSettings = field(default_factory=ObstacleSettings)
     #: Where ``evaluate`` draws the spanner's random poses.
     evaluation: PoseRange = field(default_factory=PoseRange)
+    #: Faults of the stereo cameras in the application loop (issue 18; ``--faults`` sets
+    #: them), seeded per episode; the calibration and the demonstration see clean frames.
+    camera_faults: CameraFaultsConfig = field(default_factory=CameraFaultsConfig)
 
     def all_poses(self) -> list[tuple[str, SpannerPose]]:
         """(field name, pose) of the demonstration, every application and the obstacle."""
