@@ -11,7 +11,9 @@ One printed row per behaviour and fault: trials, successes (ground truth), decla
 successes (what the loop itself said, the rows' ``declared_success``), false successes
 (declared a success, ground truth a failure), false failures (the other way round) and the
 mean of the behaviour's first error column. Every trial's row is streamed to
-``OUT/bench_faults/<behaviour>/<fault>.csv`` (:class:`~kiel_drake.evaluation.ResultsFile`).
+``OUT/bench_faults/<behaviour>/<fault>.csv`` (:class:`~kiel_drake.evaluation.ResultsFile`);
+a later run with the same scenario continues those files, running only the seeds not yet
+in them (so an interrupted bench, or faults run in separate processes, are completed).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from tqdm import tqdm
 from kiel_drake.behaviors.description import Behaviour
 from kiel_drake.behaviors.registry import BEHAVIOURS, get
 from kiel_drake.evaluation.results import ResultsFile
+from kiel_drake.evaluation.shipping import ship
 from kiel_drake.robot.faults_config import with_faults
 
 __all__ = ["FAULTS", "fault_behaviours", "fault_rows", "summary_row", "run"]
@@ -93,33 +96,40 @@ def summary_row(behaviour: str, fault: str, rows: Sequence[dict[str, Any]],
 
 def fault_rows(behaviour: Behaviour, *, seeds: Sequence[int], out: Path,
                faults: Sequence[tuple[str, str]] = FAULTS,
-               log: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """The summary rows of ``behaviour`` under each fault (see the module docstring)."""
+               log: Callable[[str], None] = print, knowledge: Any = None
+               ) -> list[dict[str, Any]]:
+    """The summary rows of ``behaviour`` under each fault (see the module docstring);
+    ``knowledge``: the behaviour's prepared knowledge (default: prepared here, once)."""
     spec = behaviour.evaluation
     assert spec is not None
     scenario = behaviour.load_scenario(None, ())
     folder = Path(out) / "bench_faults" / behaviour.key
     folder.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    knowledge = spec.prepare(folder, scenario=scenario, seed=int(seeds[0]), log=log)
-    log(f"{behaviour.name}: knowledge ready in {time.perf_counter() - t0:.0f} s")
+    if knowledge is None:
+        t0 = time.perf_counter()
+        knowledge = spec.prepare(folder, scenario=scenario, seed=int(seeds[0]), log=log)
+        log(f"{behaviour.name}: knowledge ready in {time.perf_counter() - t0:.0f} s")
     error_column = spec.error_columns[0] if spec.error_columns else None
     summary = []
     for label, text in faults:
         faulty = with_faults(scenario, text)
-        runner = spec.make_runner(faulty, knowledge)
-        results = ResultsFile(folder / f"{text.replace('=', '_')}.csv",
-                              {"behaviour": behaviour.name, "faults": text,
-                               "seeds": list(map(int, seeds))}, overwrite=True)
+        path = folder / f"{text.replace('=', '_')}.csv"
+        results = ResultsFile(path, {"behaviour": behaviour.name,
+                                     "scenario": ship(faulty).fingerprint, "options": text},
+                              resume=path.exists())
+        todo = [int(s) for s in seeds if int(s) not in results.done_seeds]
         start = time.perf_counter()
-        bar = tqdm(seeds, desc=f"{behaviour.name} {label}", unit="trial")
-        for seed in bar:
-            row = {"seed": int(seed), **runner.run_trial(int(seed))}
-            results.append(row)
-            bar.set_postfix_str(f"success {sum(bool(r['success']) for r in results.rows)}"
-                                f"/{len(results.rows)}")
-        bar.close()
-        row = summary_row(behaviour.name, label, results.rows, error_column)
+        if todo:
+            runner = spec.make_runner(faulty, knowledge)
+            bar = tqdm(todo, desc=f"{behaviour.name} {label}", unit="trial")
+            for seed in bar:
+                results.append({"seed": seed, **runner.run_trial(seed)})
+                bar.set_postfix_str(f"success {sum(bool(r['success']) for r in results.rows)}"
+                                    f"/{len(results.rows)}")
+            bar.close()
+        wanted = {int(s) for s in seeds}
+        rows = [r for r in results.rows if int(r["seed"]) in wanted]
+        row = summary_row(behaviour.name, label, rows, error_column)
         row["wall_s"] = round(time.perf_counter() - start)
         log(" | ".join(f"{k} {v}" for k, v in row.items()))
         summary.append(row)

@@ -116,3 +116,30 @@ def test_calibration_bad_input(rendered):
     img_flat = true_projection(scenario, flat)[:, :2]
     with pytest.raises(ValueError, match="coplanar|degenerate"):
         calibrate_dlt(flat, img_flat[:, 0])
+
+
+def test_tracker_gate_gives_no_measurement_for_a_refused_frame(rendered):
+    """With a frame gate a black or frozen frame is not tracked: image_points is NaN (the
+    attractor holds), the tracker keeps its state, the next good pair is tracked again."""
+    _, pairs, truth, _ = rendered
+    initial = np.rint(truth[0]) + 1.0
+    tracker = GripperTracker(initial, period=0.1, grasped=True, start_time=0.3,
+                             frame_gate={})
+    ctx = tracker.CreateDefaultContext()
+    sim = Simulator(tracker, ctx)
+    # primed before the start on the first pair (the reference of the gate)
+    _fix(tracker, ctx, pairs[0])
+    sim.AdvanceTo(0.25)
+    assert tracker.GetOutputPort("track_state").Eval(ctx).gates[0].reference is not None
+    sequence = [pairs[1], tuple(np.zeros_like(p) for p in pairs[1]), pairs[1], pairs[2]]
+    points, fresh = [], []
+    for k, pair in enumerate(sequence):
+        _fix(tracker, ctx, tuple(p.copy() for p in pair))
+        sim.AdvanceTo(0.3 + 0.1 * k + 0.01)
+        points.append(tracker.GetOutputPort("image_points").Eval(ctx).copy())
+        fresh.append(tracker.GetOutputPort("track_state").Eval(ctx).fresh.copy())
+    assert np.all(np.isfinite(points[0])) and fresh[0].all()
+    assert np.all(np.isnan(points[1])) and not fresh[1].any()  # black: refused
+    assert np.all(np.isnan(points[2])) and not fresh[2].any()  # same as before: frozen
+    assert np.linalg.norm(points[3].reshape(2, 2) - truth[2], axis=1).max() < 2.0
+    assert list(tracker.GetOutputPort("track_state").Eval(ctx).skipped) == [2, 2]
