@@ -74,7 +74,8 @@ class ApplicationResult:
     wall_time: float
     #: What the loop itself believes (from its cameras, never ground truth): it reached the
     #: last node without stopping, and its measured reference points stayed within
-    #: ``DECLARED_PATH_MM`` of its placed nodes; why not; that largest distance (m).
+    #: ``DECLARED_PATH_MM`` of its placed nodes (the median of each three consecutive
+    #: measurements); why not; that largest distance (m).
     declared_success: bool = False
     declared_reason: str = ""
     measured_deviation: float = float("nan")
@@ -145,6 +146,10 @@ class SpannerApplications:
         own = (polyline_distance(measured[1:], status.nodes)[0]
                if status.started and len(status.nodes) >= 2 and len(measured) > 1
                else np.zeros(0))
+        # a single stereo measurement off by a millimetre or two is no path deviation: the
+        # loop judges the median of each three consecutive ones
+        if len(own) >= 3:
+            own = np.median(np.lib.stride_tricks.sliding_window_view(own, 3), axis=1)
         own_max = float(own.max()) if len(own) else float("nan")
         if not done or episode.stopped:
             declared = message
