@@ -45,6 +45,16 @@ BAD = [
     (["bench", "rbf", "--trials", "0"], "--trials must be at least 1"),
     (["bench", "rbf", "--trials", "-3"], "--trials must be at least 1"),
     (["demo", "--only", "dance"], "unknown behaviour(s) dance"),
+    (["run", "arrange", "--relation", "dance"], "--relation dance: no such relation"),
+    (["run", "arrange", "--knowledge-dir", "/nonexistent/dir"], "--knowledge-dir"),
+    (["run", "arrange", "--set", "relations[0].grasped=l_bracket"], "not a model"),
+    (["run", "arrange", "--set", "relations[0].relative=[0.0, 0.0, 0.0]"],
+     "into the half_circle_block"),
+    (["run", "arrange", "--set", "objects[0].outline=[[0,0],[0.05,0.05],[0.05,0],[0,0.05]]",
+      "--set", "objects[0].shape="], "field 'objects[0].outline'"),
+    (["run", "arrange", "--set", "relations[0].demonstration.target=[1.5, 0.0, 0.0]"],
+     "out of the overhead camera's view"),
+    (["evaluate", "arrange", "--set", "random.count=[1, 9]"], "field 'random.count'"),
     (["frobnicate"], "invalid choice"),
 ]
 
@@ -58,7 +68,9 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
     assert message in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert not (out / "pick_place").exists() and not (out / "evaluate_pick_place").exists()
+    for folder in ("pick_place", "evaluate_pick_place", "arrange", "evaluate_arrange",
+                   "arrange_knowledge"):
+        assert not (out / folder).exists(), folder
 
 
 def test_out_is_checked_before_any_work(tmp_path):

@@ -6,7 +6,7 @@ options and targets from here (:class:`~kiel_drake.behaviors.description.Behavio
 
 from __future__ import annotations
 
-from kiel_drake.behaviors import boundary, fridge, pick_place, spanner
+from kiel_drake.behaviors import arrange, boundary, fridge, pick_place, spanner
 from kiel_drake.behaviors.description import Behaviour
 
 __all__ = ["BEHAVIOURS", "UnknownBehaviourError", "get", "names"]
@@ -14,6 +14,7 @@ __all__ = ["BEHAVIOURS", "UnknownBehaviourError", "get", "names"]
 #: All behaviours, in the order of the report (the station's first loop, then chapters 1–4).
 BEHAVIOURS: tuple[Behaviour, ...] = (
     pick_place.BEHAVIOUR,
+    arrange.BEHAVIOUR,
     boundary.BEHAVIOUR,
     spanner.BEHAVIOUR,
     fridge.BEHAVIOUR,

@@ -6,17 +6,33 @@ simplest grasp that holds a flat prism in a parallel-jaw gripper without turning
 flat on an edge of the outline's convex hull, the other on the hull vertex farthest from that
 edge, where the foot of that vertex on the edge lies well inside the edge (the two contact
 forces are then collinear). Among those, the narrowest grasp that fits the gripper wins.
-Hand-written: no library plans grasps of 2D outlines.
+
+:func:`grasp_candidates` lists all of an outline's grasp axes, best first;
+:func:`plan_clear_grasp` takes the first whose finger plates stay clear of the neighbouring
+objects both where the object is picked and where it is put (issue 13: a fixed grasp with
+100 mm plates rules out many placements beside another object). The plates are rectangles
+seen from above (:class:`FingerPlates`): each covers, across the jaw, the stretch from the
+object's face to the open plate's outer face, and along the jaw its length; the gripper
+comes down vertically, so these footprints at the pick and at the place pose are what it
+sweeps at the objects' height. Hand-written: no library plans grasps of 2D outlines.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull
 
-__all__ = ["Grasp", "plan_parallel_grasp", "gripper_yaw_for_axis"]
+from kiel_drake.planning.polygons import polygon_gap
+
+__all__ = ["Grasp", "GraspError", "FingerPlates", "plan_parallel_grasp", "grasp_candidates",
+           "plate_footprints", "plan_clear_grasp", "gripper_yaw_for_axis"]
+
+
+class GraspError(ValueError):
+    """No grasp of the object fits the gripper, or none keeps its plates clear."""
 
 
 @dataclass(frozen=True)
@@ -35,24 +51,26 @@ def gripper_yaw_for_axis(axis: np.ndarray) -> float:
     return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
 
 
-def plan_parallel_grasp(
+def grasp_candidates(
     outline: np.ndarray, *, max_width: float = 0.07, min_width: float = 0.005,
     edge_margin: float = 0.2,
-) -> Grasp:
-    """Narrowest edge–vertex (or edge–edge) grasp of a flat outline (m, any orientation).
+) -> list[Grasp]:
+    """Every edge–vertex (or edge–edge) grasp of a flat outline (m, any orientation) that
+    fits ``max_width``, best first (narrow, opposite contact near the middle of the edge).
 
     ``edge_margin`` is the fraction of the edge length kept free at each end for the foot of
-    the opposite contact. Raises ValueError when no grasp fits ``max_width``.
+    the opposite contact. Raises :class:`GraspError` when the outline is degenerate.
     """
     points = np.asarray(outline, dtype=float)
     if points.ndim != 2 or points.shape[1] != 2 or len(points) < 3:
-        raise ValueError(f"outline must be an (N >= 3, 2) array, got shape {points.shape}")
+        raise GraspError(f"outline must be an (N >= 3, 2) array, got shape {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise GraspError("outline must be finite numbers")
     try:
         hull = points[ConvexHull(points).vertices]  # counter-clockwise
     except Exception:
-        raise ValueError("outline is degenerate (no area)") from None
-    best: Grasp | None = None
-    best_score = np.inf
+        raise GraspError("outline is degenerate (no area)") from None
+    scored: list[tuple[float, int, Grasp]] = []
     n = len(hull)
     for i in range(n):
         a, b = hull[i], hull[(i + 1) % n]
@@ -73,11 +91,111 @@ def plan_parallel_grasp(
             continue
         # Prefer narrow grasps whose opposite contact falls near the middle of the edge.
         score = width * (1.0 + abs(foot - 0.5))
-        if score < best_score:
-            centre = a + tangent * foot * length + inward * width / 2.0
-            best = Grasp(centre, gripper_yaw_for_axis(inward), width, inward)
-            best_score = score
-    if best is None:
-        raise ValueError(f"no parallel-jaw grasp of at most {max_width * 1000:.0f} mm fits "
+        centre = a + tangent * foot * length + inward * width / 2.0
+        scored.append((score, i, Grasp(centre, gripper_yaw_for_axis(inward), width, inward)))
+    scored.sort(key=lambda item: (item[0], item[1]))
+    return [g for _, _, g in scored]
+
+
+def plan_parallel_grasp(
+    outline: np.ndarray, *, max_width: float = 0.07, min_width: float = 0.005,
+    edge_margin: float = 0.2,
+) -> Grasp:
+    """Narrowest edge–vertex (or edge–edge) grasp of a flat outline (m, any orientation)
+    (the first of :func:`grasp_candidates`). Raises :class:`GraspError` (a ``ValueError``)
+    when no grasp fits ``max_width``."""
+    candidates = grasp_candidates(outline, max_width=max_width, min_width=min_width,
+                                  edge_margin=edge_margin)
+    if not candidates:
+        raise GraspError(f"no parallel-jaw grasp of at most {max_width * 1000:.0f} mm fits "
                          "this outline")
-    return best
+    return candidates[0]
+
+
+@dataclass(frozen=True)
+class FingerPlates:
+    """The gripper's finger plates seen from above (m): ``length`` along the jaw,
+    ``thickness`` across it, ``opening`` the gap between the open plates' inner faces."""
+
+    opening: float
+    length: float = 0.10
+    thickness: float = 0.010
+
+    def __post_init__(self) -> None:
+        for name in ("opening", "length", "thickness"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive length in m, got {value!r}")
+
+
+def plate_footprints(center: Sequence[float], yaw: float, width: float,
+                     plates: FingerPlates) -> list[np.ndarray]:
+    """The two rectangles (4, 2) the plates sweep from open to closed on an object
+    ``width`` wide, for a grasp at ``center`` with gripper yaw ``yaw``."""
+    c = np.asarray(center, dtype=float)
+    axis = np.array([np.sin(yaw), -np.cos(yaw)])  # Rz(yaw)·(0, −1): the closing direction
+    along = np.array([np.cos(yaw), np.sin(yaw)])
+    inner, outer = 0.5 * width, 0.5 * plates.opening + plates.thickness
+    half = 0.5 * plates.length
+    out = []
+    for side in (1.0, -1.0):
+        corners = [c + side * s * axis + t * along
+                   for s, t in ((inner, -half), (outer, -half), (outer, half), (inner, half))]
+        out.append(np.array(corners))
+    return out
+
+
+def _blocking(footprints: list[np.ndarray], obstacles: Sequence[np.ndarray],
+              clearance: float) -> tuple[int, float] | None:
+    """(index, gap) of the first obstacle closer than ``clearance`` to a footprint."""
+    for j, obstacle in enumerate(obstacles):
+        gap = min(polygon_gap(f, np.asarray(obstacle, float)) for f in footprints)
+        if gap < clearance:
+            return j, gap
+    return None
+
+
+def plan_clear_grasp(
+    outline: np.ndarray, plates: FingerPlates, *,
+    pick_obstacles: Sequence[np.ndarray] = (),
+    place_obstacles: Sequence[np.ndarray] = (),
+    place_turn: float = 0.0, place_shift: Sequence[float] = (0.0, 0.0),
+    clearance: float = 0.003, max_width: float = 0.07, name: str = "object",
+) -> Grasp:
+    """The best grasp axis of ``outline`` (placed, table m) whose plates keep ``clearance``
+    from every polygon of ``pick_obstacles`` where it lies and from every polygon of
+    ``place_obstacles`` where it is put: the object turned by ``place_turn`` about the
+    origin, then shifted by ``place_shift`` (so a point p goes to R p + shift).
+
+    Raises :class:`GraspError` naming the object and, for each axis, what blocks it.
+    """
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise ValueError(f"clearance must be a length >= 0 in m, got {clearance!r}")
+    max_width = min(max_width, plates.opening - 0.002)
+    candidates = grasp_candidates(outline, max_width=max_width)
+    if not candidates:
+        raise GraspError(f"cannot grasp the {name}: no parallel-jaw grasp of at most "
+                         f"{max_width * 1000:.0f} mm fits its outline")
+    c, s = np.cos(place_turn), np.sin(place_turn)
+    turn = np.array([[c, -s], [s, c]])
+    shift = np.asarray(place_shift, dtype=float)
+    why = []
+    for k, grasp in enumerate(candidates):
+        width = grasp.width
+        at_pick = plate_footprints(grasp.center, grasp.yaw, width, plates)
+        blocked = _blocking(at_pick, pick_obstacles, clearance)
+        if blocked is not None:
+            why.append(f"axis {k} ({width * 1000:.0f} mm) at the pick: neighbour "
+                       f"{blocked[0]} {blocked[1] * 1000:.1f} mm from a plate")
+            continue
+        at_place = plate_footprints(turn @ grasp.center + shift, grasp.yaw + place_turn, width,
+                                    plates)
+        blocked = _blocking(at_place, place_obstacles, clearance)
+        if blocked is not None:
+            why.append(f"axis {k} ({width * 1000:.0f} mm) at the place: neighbour "
+                       f"{blocked[0]} {blocked[1] * 1000:.1f} mm from a plate")
+            continue
+        return grasp
+    raise GraspError(f"cannot grasp the {name}: no grasp axis keeps the finger plates "
+                     f"{clearance * 1000:.0f} mm clear of the neighbouring objects ("
+                     + "; ".join(why) + ")")

@@ -16,6 +16,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from kiel_drake.vision.contours import check_grey_image, extract_objects
+from kiel_drake.vision.impulse import suppress_impulses
 from kiel_drake.vision.recognition import (
     DEFAULT_CIRCULARITY_TOLERANCE,
     DEFAULT_OMEGA,
@@ -42,22 +43,28 @@ class ObjectExtractor(LeafSystem):
 
     Parameters
     ----------
+    suppress_impulses : bool
+        Median-filter a frame that shows impulse (salt-and-pepper) noise first
+        (:func:`kiel_drake.vision.impulse.suppress_impulses`; a clean frame is unchanged).
     **extract_kwargs
         Keyword arguments of :func:`kiel_drake.vision.contours.extract_objects`
         (``min_area``, ``epsilon``, ``polarity``, ...), checked here once.
     """
 
-    def __init__(self, **extract_kwargs: Any) -> None:
+    def __init__(self, *, suppress_impulses: bool = False, **extract_kwargs: Any) -> None:
         super().__init__()
         # validate the parameters now, not at the first evaluation
         extract_objects(np.zeros((8, 8), np.uint8), **extract_kwargs)
         self._kwargs = dict(extract_kwargs)
+        self._suppress = bool(suppress_impulses)
         self.DeclareAbstractInputPort("grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
         self.DeclareAbstractOutputPort("objects", lambda: AbstractValue.Make([]), self._calc)
 
     def _calc(self, context, output) -> None:
         image = self.get_input_port(0).Eval(context)
         image = check_grey_image(image, "grey_image")
+        if self._suppress:
+            image = suppress_impulses(image)
         output.set_value(extract_objects(image, **self._kwargs))
 
 

@@ -76,9 +76,59 @@ def _sequencer_check(record):
 def test_hidden_gripper_grasp_is_checked_by_the_finger_opening():
     from kiel_drake.systems.arrange import GraspRecord
 
-    held = _sequencer_check(GraspRecord(closing=True, opening=0.0293))
+    seen = [np.zeros((8, 8), np.uint8)] * 2  # two closing images, no motion in them
+    held = _sequencer_check(GraspRecord(closing=True, opening=0.0293, images=seen))
     assert held.grasp_checked and held.grasp_ok and held.grasp_checked_by == "fingers"
     assert "confirms the 30.0 mm wide object" in held.message
-    empty = _sequencer_check(GraspRecord(closing=True, opening=0.0201))  # closed on nothing
+    empty = _sequencer_check(GraspRecord(closing=True, opening=0.0201, images=seen))
     assert empty.grasp_checked and not empty.grasp_ok
     assert "did not stop on an object of the planned width (20.1 mm)" in empty.message
+
+
+def _sequencer(frame_ok=None):
+    from kiel_drake.robot.station import load_scenario
+    from kiel_drake.systems.arrange import Arrangement, GraspRecord, TaskSequencer
+
+    q0 = np.asarray(load_scenario().q0)
+    sequencer = TaskSequencer(q0, grasp_height=0.013, opening=0.075)
+    context = sequencer.CreateDefaultContext()
+    arrangement = Arrangement(True, "restoring", pick=(0.6, 0.1, 0.0), place=(0.6, -0.1, 0.0),
+                              grasp_width=0.030, grasped_index=0)
+    sequencer.GetInputPort("arrangement").FixValue(context, arrangement)
+    seen = [np.zeros((8, 8), np.uint8)] * 2  # two closing images, no motion in them
+    sequencer.GetInputPort("grasp_record").FixValue(
+        context, GraspRecord(closing=True, opening=0.020, images=seen))
+    if frame_ok is not None:
+        sequencer.GetInputPort("frame_ok").FixValue(context, frame_ok)
+    return sequencer, context, Simulator(sequencer, context)
+
+
+def test_the_look_waits_for_a_plausible_frame():
+    sequencer, context, simulator = _sequencer(frame_ok=False)
+    simulator.AdvanceTo(1.0)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    assert status.phase == "settle" and status.skipped_frames >= 5
+    sequencer.GetInputPort("frame_ok").FixValue(context, True)
+    simulator.AdvanceTo(1.2)
+    assert sequencer.GetOutputPort("status").Eval(context).phase == "execute"
+    # no good frame for longer than the limit: nothing is done
+    sequencer, context, simulator = _sequencer(frame_ok=False)
+    simulator.AdvanceTo(4.0)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    assert status.phase == "idle" and "no plausible camera frame" in status.message
+    assert not status.declared_success
+
+
+def test_a_declared_failure_stops_the_arm():
+    sequencer, context, simulator = _sequencer()
+    simulator.AdvanceTo(0.5)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    simulator.AdvanceTo(status.t0 + status.plan.marks["closing"] + 1.3)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    # the fingers closed to 20 mm on a 30 mm object: nothing held
+    assert status.grasp_checked and status.grasp_ok is False
+    assert status.phase == "stopped" and "declared failure" in status.message
+    held = sequencer.GetOutputPort("rx90.position").Eval(context).copy()
+    simulator.AdvanceTo(status.t0 + status.plan.duration + 1.0)
+    assert np.allclose(sequencer.GetOutputPort("rx90.position").Eval(context), held)
+    assert not status.declared_success

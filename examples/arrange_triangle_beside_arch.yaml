@@ -1,0 +1,22 @@
+# Another relation between other objects: the triangle put below the arch, under its
+# notch, its right angle 5 mm from the arch's lower edge (the report's relation is the
+# triangle beside the half circle). Run it with
+#   kiel-drake run arrange --scenario examples/arrange_triangle_beside_arch.yaml
+#   kiel-drake evaluate arrange --scenario examples/arrange_triangle_beside_arch.yaml --trials 20
+# Fields: kiel_drake/behaviors/arrange/scene.py. Lists replace the defaults whole.
+relations:
+- name: triangle_beside_arch
+  grasped: triangle_block
+  target: arch
+  # the triangle's frame 90 mm below the arch's centre, turned by 90 degrees
+  relative: [0.0, -0.09, 1.5707963267948966]
+  placement: beside
+  demonstration: {target: [0.64, 0.06, 0.3], grasped_start: [0.5, -0.12, -0.8]}
+
+# Two or three of the distractors (the mirrored triangle among them when drawn), anywhere
+# in a slightly smaller area.
+random:
+  distractors: [mirrored_triangle, l_bracket, disc_distractor]
+  count: [2, 3]
+  x: [0.42, 0.78]
+  y: [-0.19, 0.19]

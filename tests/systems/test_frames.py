@@ -1,0 +1,45 @@
+"""FrameMonitor: dropped, frozen and brightness-jump frames are flagged, in the Context."""
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from kiel_drake.systems.frames import FrameMonitor
+
+
+def _frame(level: int = 0, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    image = np.full((64, 64), 90, np.uint8)
+    image[20:40, 20:40] = 220
+    noise = rng.integers(-2, 3, image.shape)
+    return np.clip(image.astype(int) + noise + level, 0, 255).astype(np.uint8)
+
+
+def _verdicts(frames, check_frozen=False):
+    monitor = FrameMonitor(period=0.1, offset=0.03, check_frozen=check_frozen)
+    context = monitor.CreateDefaultContext()
+    simulator = Simulator(monitor, context)
+    out = []
+    for k, frame in enumerate(frames):
+        monitor.get_input_port(0).FixValue(context, frame)
+        simulator.AdvanceTo(0.1 * k + 0.05)
+        out.append(bool(monitor.GetOutputPort("frame_ok").Eval(context)))
+    return out, monitor, context
+
+
+def test_black_frozen_and_brightness_jump_are_flagged():
+    good = _frame(seed=1)
+    frames = [good, np.zeros_like(good), _frame(seed=2), _frame(seed=2),
+              (_frame(seed=3) * 0.6).astype(np.uint8), _frame(seed=4)]
+    verdicts, monitor, context = _verdicts(frames, check_frozen=True)
+    assert verdicts == [True, False, True, False, False, True]
+    check = monitor.GetOutputPort("frame_check").Eval(context)
+    assert check.plausible
+
+
+def test_a_noise_free_camera_may_repeat_a_frame_and_a_reset_context_starts_afresh():
+    good = _frame(seed=1)
+    verdicts, monitor, context = _verdicts([good, good, good])
+    assert verdicts == [True, True, True]
+    monitor.SetDefaultContext(context)
+    assert monitor.state_of(context).last_good is None
+    assert not monitor.GetOutputPort("frame_ok").Eval(context)
