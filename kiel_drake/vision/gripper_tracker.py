@@ -1021,6 +1021,8 @@ class GripperTracker:
         Passed to :func:`locate_patch`.
     update_template : bool
         Replace the template after every image in which the reference point was found.
+    reference_options : dict, optional
+        Keyword arguments of :func:`reference_point` (e.g. ``min_contrast``).
     """
 
     def __init__(
@@ -1034,8 +1036,10 @@ class GripperTracker:
         accept_score: float = 0.25,
         lost_score: float = 0.6,
         update_template: bool = True,
+        reference_options: dict | None = None,
     ) -> None:
         template = _check_grey("template", template, min_size=16)
+        self.reference_options = dict(reference_options or {})
         self.template = template.copy()
         self.position = _check_point("position", position)
         self.grasped = bool(grasped)
@@ -1078,7 +1082,8 @@ class GripperTracker:
         grasped = bool(kwargs.get("grasped", False))
         patch, origin = _cut(image, position, int(patch_size))
         if refine:
-            ref = reference_point(patch, grasped, axis_hint=tracker_axis)
+            ref = reference_point(patch, grasped, axis_hint=tracker_axis,
+                                  **dict(kwargs.get("reference_options") or {}))
             if ref.found:
                 position = origin + ref.point
                 tracker_axis = ref.axis
@@ -1110,7 +1115,8 @@ class GripperTracker:
         self.lost = False
         estimate = centre - self._offset
         patch, origin = _cut(image, estimate, n_cols, n_rows)
-        ref = reference_point(patch, self.grasped, axis_hint=self.axis)
+        ref = reference_point(patch, self.grasped, axis_hint=self.axis,
+                              **self.reference_options)
         if ref.found and np.linalg.norm(origin + ref.point - estimate) <= 0.25 * min(
             n_rows, n_cols
         ):

@@ -271,8 +271,8 @@ def gate_frame(gate: FrameGate, image: np.ndarray, *, check_frozen: bool = True,
     check_frozen : bool
         Refuse a frame identical to the previous one.
     max_frozen : int
-        Identical frames refused in a row; the next identical one is accepted (a still
-        scene seen by a camera without sensor noise), >= 0.
+        Identical frames refused in a row; the next identical ones are accepted (a still
+        scene seen by a camera without sensor noise) until the frame changes, >= 0.
     reanchor : int
         Rejected frames in a row that agree with each other after which the change is
         taken as the new normal (>= 1).
@@ -301,11 +301,14 @@ def gate_frame(gate: FrameGate, image: np.ndarray, *, check_frozen: bool = True,
     if gate.last is not None and gate.last.shape != image.shape:
         return reject(f"size changed ({gate.last.shape} -> {image.shape})", last=image.copy(),
                       last_clean=clean.copy(), agreeing=0, reference=None)
+    still = False
     if check_frozen and gate.last is not None and np.array_equal(image, gate.last):
         if gate.agreeing < max_frozen:
             return reject("frozen (identical to the previous frame)",
                           agreeing=gate.agreeing + 1)
-        # a still scene seen by a camera without sensor noise: accept it
+        # a still scene seen by a camera without sensor noise: accept it, and the next
+        # identical frames too, until the scene changes
+        still = True
     noise = noise_level(clean)
     image_copy, clean_copy = image.copy(), clean.copy()
     if gate.reference is None:
@@ -323,5 +326,6 @@ def gate_frame(gate: FrameGate, image: np.ndarray, *, check_frozen: bool = True,
     elif reason:
         return reject(reason, last=image_copy, last_clean=clean_copy, agreeing=0)
     new = FrameGate(reference=clean_copy, reference_noise=noise, last=image_copy,
-                    last_clean=clean_copy, rejected=0, agreeing=0, accepted=gate.accepted + 1)
+                    last_clean=clean_copy, rejected=0, agreeing=gate.agreeing if still else 0,
+                    accepted=gate.accepted + 1)
     return GateResult(True, clean, "", new, impulses)

@@ -103,8 +103,11 @@ def test_a_lasting_change_becomes_the_new_normal():
 def test_a_still_scene_without_sensor_noise_is_not_refused_for_ever():
     still = scene(0, noise=0.0)
     accepted = [bool(v) for v in feed([still.copy() for _ in range(6)], max_frozen=2)]
-    # the reference, two refused repeats, then one accepted (and so on)
-    assert accepted == [False, False, False, True, False, False]
+    # the reference, two refused repeats, then accepted while the scene stays still
+    assert accepted == [False, False, False, True, True, True]
+    moved = [still.copy() for _ in range(5)] + [scene(1, noise=0.0, shift=3), still.copy()]
+    accepted = [bool(v) for v in feed(moved, max_frozen=2)]
+    assert accepted == [False, False, False, True, True, True, True]
     assert all(feed([still.copy() for _ in range(3)], check_frozen=False)[1:])
 
 

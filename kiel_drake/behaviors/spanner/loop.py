@@ -18,9 +18,10 @@ logged for measuring only.
 
 With ``camera_faults`` (issue 18) a :class:`~kiel_drake.systems.camera.CameraFaults` stage
 follows each grey camera, seeded per episode in the Context (``fault_seed``: the left
-camera 2·seed, the right 2·seed + 1, independent faults); the tracker then gates every
-frame (:func:`~kiel_drake.vision.plausibility.gate_frame`) and gives no measurement for a
-refused one, so the attractor holds its command until the next good pair.
+camera 2·seed, the right 2·seed + 1, independent faults). The tracker gates every frame
+(:func:`~kiel_drake.vision.plausibility.gate_frame`, with or without faults) and gives no
+measurement for a refused one, so the attractor holds its command until the next good
+pair.
 """
 
 from __future__ import annotations
@@ -58,11 +59,14 @@ from kiel_drake.systems.trajectory import (
 )
 from kiel_drake.vision.stereo import StereoCalibration
 
-__all__ = ["AttractionLoop", "EpisodeLog", "YAW_OFFSET"]
+__all__ = ["AttractionLoop", "EpisodeLog", "YAW_OFFSET", "MIN_CONTRAST"]
 
 #: The gripper's x axis points against the node orientation's direction (fingers along
 #: the handle, the reference point at the outer end of the fingers).
 YAW_OFFSET = math.pi
+#: Contrast floor (grey levels) of the gripper's top faces in the tracker: the reference
+#: point's default of 40 at an exposure 25 % darker.
+MIN_CONTRAST = 30.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -138,12 +142,14 @@ class AttractionLoop:
                 image = faults.GetOutputPort("grey_image")
                 self.faults.append(faults)
             images.append(image)
-        # the grey cameras have no sensor noise: a frozen frame is told from a still scene
-        # only while the arm moves (see gate_frame's max_frozen)
+        # Every frame passes the tracker's gate (faults or not). The grey cameras have no
+        # sensor noise: a frozen frame is told from a still scene only while the arm moves
+        # (see gate_frame's max_frozen). The top faces' contrast floor allows a 25 % darker
+        # exposure (the reference point's default, 40 grey levels, x 0.75).
         self.tracker = builder.AddNamedSystem("tracker", GripperTracker(
             np.zeros((2, 2)), period=a.period, offset=0.001, start_time=self.handover,
-            patch_size=PATCH, grasped=grasped,
-            frame_gate={} if spec.active else None))
+            patch_size=PATCH, grasped=grasped, frame_gate={},
+            tracker_options={"reference_options": {"min_contrast": MIN_CONTRAST}}))
         builder.Connect(images[0], self.tracker.GetInputPort("left_image"))
         builder.Connect(images[1], self.tracker.GetInputPort("right_image"))
         recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
