@@ -64,10 +64,11 @@ def test_one_row_per_fault_with_honesty_counts(tmp_path):
     assert by["freeze"]["false failures"] == 4 and by["freeze"]["false successes"] == 0
     assert by["none"]["error mean"] == "1.000 error_mm"  # seeds % 3: 1, 2, 0, 1
     assert len(Runner.calls) == 12
-    # a second run continues the files: nothing is run again, the rows are the same
+    # a second run continues the files: nothing is run (or prepared) again, same rows
+    logged = []
     again = bench.fault_rows(FAKE, seeds=[100, 101, 102, 103], out=tmp_path, faults=faults,
-                             log=lambda s: None)
-    assert len(Runner.calls) == 12
+                             log=logged.append)
+    assert len(Runner.calls) == 12 and not any("knowledge" in m for m in logged)
     assert [{k: v for k, v in r.items() if k != "wall_s"} for r in again] == \
         [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
     # more seeds: only the new ones run

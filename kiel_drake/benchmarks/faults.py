@@ -105,10 +105,15 @@ def fault_rows(behaviour: Behaviour, *, seeds: Sequence[int], out: Path,
     scenario = behaviour.load_scenario(None, ())
     folder = Path(out) / "bench_faults" / behaviour.key
     folder.mkdir(parents=True, exist_ok=True)
-    if knowledge is None:
-        t0 = time.perf_counter()
-        knowledge = spec.prepare(folder, scenario=scenario, seed=int(seeds[0]), log=log)
-        log(f"{behaviour.name}: knowledge ready in {time.perf_counter() - t0:.0f} s")
+    prepared = [knowledge]
+
+    def ready() -> Any:  # prepared once, and only if a trial is left to run
+        if prepared[0] is None:
+            t0 = time.perf_counter()
+            prepared[0] = spec.prepare(folder, scenario=scenario, seed=int(seeds[0]), log=log)
+            log(f"{behaviour.name}: knowledge ready in {time.perf_counter() - t0:.0f} s")
+        return prepared[0]
+
     error_column = spec.error_columns[0] if spec.error_columns else None
     summary = []
     for label, text in faults:
@@ -120,7 +125,7 @@ def fault_rows(behaviour: Behaviour, *, seeds: Sequence[int], out: Path,
         todo = [int(s) for s in seeds if int(s) not in results.done_seeds]
         start = time.perf_counter()
         if todo:
-            runner = spec.make_runner(faulty, knowledge)
+            runner = spec.make_runner(faulty, ready())
             bar = tqdm(todo, desc=f"{behaviour.name} {label}", unit="trial")
             for seed in bar:
                 results.append({"seed": seed, **runner.run_trial(seed)})

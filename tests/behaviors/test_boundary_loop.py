@@ -162,3 +162,17 @@ def test_run_entry_writes_figures_and_values(tmp_path, quiet):
     assert [r["scene"] for r in outcome.tables["per scene"]] == ["nut"]
     with pytest.raises(ValueError, match="no such scene"):
         run(tmp_path, scenario=scenario, scene="nothing")
+
+
+def test_the_snake_under_camera_faults(scenario, calibration):
+    """Dropped frames and 3 % salt and pepper: the snake waits for good frames, works on
+    one with the impulses removed and finds the nut within its bounds."""
+    from kiel_drake.robot.faults_config import with_faults
+
+    faulty = with_faults(scenario, "drop=0.3,saltpepper=0.03")
+    scene = _nut()
+    loop = BoundaryLoop(faulty, calibration, scene.objects)
+    result = loop.run(scene, seed=5, follow=False)
+    assert result.frames_skipped >= 1 and result.found
+    assert result.snake_mean_px < 1.0 and result.snake_hausdorff_px < 3.0
+    assert np.mean((result.image == 0) | (result.image == 255)) < 0.002
