@@ -57,6 +57,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.special import lambertw
 
 __all__ = [
@@ -71,6 +72,9 @@ __all__ = [
     "NavigatorState",
     "NavigationResult",
     "navigate",
+    "choose_senses",
+    "explore",
+    "ExplorationResult",
 ]
 
 _PEAK = np.sqrt(2.0) * np.exp(-0.5)  # max of 2 s e^{-s^2} over s, at s = 1/sqrt(2)
@@ -172,14 +176,47 @@ def repeller_field(
     return out[0] if single else out
 
 
-def _repel(P: np.ndarray, H: np.ndarray, sigma: np.ndarray, gain: np.ndarray) -> np.ndarray:
+def _repel(P: np.ndarray, H: np.ndarray, sigma: np.ndarray, gain: np.ndarray,
+           sense: np.ndarray | None = None, circulation: float = 0.0,
+           hand_length: float = 0.0, axis: np.ndarray | None = None,
+           goal: np.ndarray | None = None, planar: bool = False,
+           body_sigma: np.ndarray | None = None, body_gain: np.ndarray | None = None
+           ) -> np.ndarray:
+    """Sum of the repellers (eq. 16, corrected) at P; optionally horizontal only, with a
+    circulation about the vertical, and with a second term on the hand's segment behind P
+    (width ``body_sigma``, gain ``body_gain``), see :class:`ForceField`."""
     if H.shape[0] == 0:
         return np.zeros_like(P)
     diff = P[:, None, :] - H[None, :, :]
+    if planar and P.shape[1] == 3:
+        diff[..., 2] = 0.0  # the repeller is a vertical column (an object on the shelf)
     d2 = (diff * diff).sum(2)
     inv = 1.0 / (sigma * sigma)
     coef = gain * 2.0 * inv * np.exp(-d2 * inv)
-    return np.einsum("nr,nrd->nd", coef, diff)
+    out = np.einsum("nr,nrd->nd", coef, diff)
+    if circulation > 0.0 and sense is not None and P.shape[1] == 3 and np.any(sense):
+        w = np.ones_like(coef)
+        if goal is not None:
+            # −cos of the angle between r (from the repeller to the hand) and the way to the
+            # goal, horizontally: 1 with the repeller straight ahead, 0 beside or behind.
+            to_goal = goal[None, :2] - P[:, :2]
+            to_goal = to_goal / np.maximum(np.linalg.norm(to_goal, axis=1, keepdims=True),
+                                           1e-12)
+            r = diff[..., :2] / np.maximum(np.linalg.norm(diff[..., :2], axis=2,
+                                                          keepdims=True), 1e-12)
+            w = np.clip(-np.einsum("nrd,nd->nr", r, to_goal), 0.0, 1.0)
+        # ẑ × r = (−r_y, r_x, 0): the repeller's push turned by 90° about the vertical.
+        turned = np.stack([-diff[..., 1], diff[..., 0], np.zeros_like(diff[..., 0])], axis=2)
+        out = out + circulation * np.einsum("nr,nrd->nd", coef * sense * w, turned)
+    if hand_length > 0.0 and axis is not None and body_sigma is not None:
+        # The hand behind its tool centre: distance from H to the segment [P − L a, P).
+        along = np.clip(diff @ axis, 0.0, hand_length)
+        seg = diff - along[..., None] * axis
+        binv = 1.0 / (body_sigma * body_sigma)
+        bcoef = body_gain * 2.0 * binv * np.exp(-(seg * seg).sum(2) * binv)
+        bcoef = np.where(along > 0.0, bcoef, 0.0)  # at the tip the first term acts
+        out = out + np.einsum("nr,nrd->nd", bcoef, seg)
+    return out
 
 
 def default_gain(clearance: float, inaccuracy: float, alpha: float = 1.0) -> float:
@@ -250,12 +287,16 @@ class RepellerSet:
         Width σ and gain κ of each repeller (eq. 15–16).
     virtual : ndarray of bool, shape (R,)
         Whether the repeller was placed at a local minimum (not at a seen obstacle).
+    sense : ndarray, shape (R,), optional
+        Sense of each repeller's circulation (+1: the hand passes it on the right, −1: on
+        the left, 0: none); default all 0 (the report's field).
     """
 
     centres: np.ndarray
     sigma: np.ndarray
     gain: np.ndarray
     virtual: np.ndarray
+    sense: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         centres = _frozen(self.centres)
@@ -263,7 +304,10 @@ class RepellerSet:
             raise ValueError(f"centres must have shape (R, d), got {centres.shape}")
         n = centres.shape[0]
         object.__setattr__(self, "centres", centres)
-        for name, dtype in (("sigma", float), ("gain", float), ("virtual", bool)):
+        if self.sense is None:
+            object.__setattr__(self, "sense", np.zeros(n))
+        for name, dtype in (("sigma", float), ("gain", float), ("virtual", bool),
+                            ("sense", float)):
             arr = _frozen(getattr(self, name), dtype)
             if arr.shape != (n,):
                 raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
@@ -272,7 +316,8 @@ class RepellerSet:
     @classmethod
     def empty(cls, dim: int) -> RepellerSet:
         """No repellers in ``dim`` dimensions."""
-        return cls(np.zeros((0, int(dim))), np.zeros(0), np.zeros(0), np.zeros(0, bool))
+        return cls(np.zeros((0, int(dim))), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                   np.zeros(0))
 
     def __len__(self) -> int:
         return int(self.centres.shape[0])
@@ -281,7 +326,7 @@ class RepellerSet:
         if not isinstance(other, RepellerSet):
             return NotImplemented
         return all(np.array_equal(getattr(self, k), getattr(other, k))
-                   for k in ("centres", "sigma", "gain", "virtual"))
+                   for k in ("centres", "sigma", "gain", "virtual", "sense"))
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -302,6 +347,22 @@ class ForceField:
         Default repeller gain κ (default :func:`default_gain`).
     sigma : float, optional
         Override the default repeller width.
+    circulation : float
+        Gain τ of the circulation about each repeller (an addition to §4.5, see the module
+        docstring); 0 (default): the report's field.
+    hand_length : float
+        Length L (m) of the hand behind the tool centre point along −``hand_axis``: a
+        repeller acts on the nearest point of that segment (§4.4's occupied space, for the
+        part of the arm inside the cabinet); 0 (default): on the point P itself.
+    hand_axis : array_like (d,), optional
+        The tool axis (default world +x, the horizontal approach).
+    hand_clearance : float, optional
+        Clearance (m) kept by the hand's segment behind the tool centre (its own σ and κ,
+        as for ``clearance``); default ``clearance``.
+    planar : bool
+        Repellers act horizontally only (3-D fields): an obstacle point stands for the
+        vertical column of the object it lies on, which the hand cannot pass over or under
+        at grasp height. False (default): the report's 3-D repellers.
     """
 
     def __init__(
@@ -313,6 +374,11 @@ class ForceField:
         inaccuracy: float = 0.01,
         gain: float | None = None,
         sigma: float | None = None,
+        circulation: float = 0.0,
+        hand_length: float = 0.0,
+        hand_axis: np.ndarray | None = None,
+        planar: bool = False,
+        hand_clearance: float | None = None,
     ) -> None:
         G, single = _points("goal", goal)
         if not single:
@@ -330,10 +396,24 @@ class ForceField:
             if sigma is None
             else _positive("sigma", sigma)
         )
+        self.circulation = _positive("circulation", circulation, allow_zero=True)
+        self.planar = bool(planar)
+        hc = self.clearance if hand_clearance is None else _positive("hand_clearance",
+                                                                     hand_clearance)
+        self.hand_clearance = hc
+        self.body_gain = default_gain(hc, self.inaccuracy, self.alpha)
+        self.body_sigma = sigma_for_clearance(hc, self.inaccuracy, self.alpha, self.body_gain)
+        self.hand_length = _positive("hand_length", hand_length, allow_zero=True)
+        axis = np.eye(self.dim)[0] if hand_axis is None else np.asarray(hand_axis, float)
+        if axis.shape != (self.dim,) or not np.isfinite(axis).all() or not np.linalg.norm(
+                axis) > 0:
+            raise ValueError(f"hand_axis must be a non-zero {self.dim}-vector, got {hand_axis!r}")
+        self.hand_axis = axis / np.linalg.norm(axis)
         self._H = np.zeros((0, self.dim))
         self._sig = np.zeros(0)
         self._gain = np.zeros(0)
         self._virtual = np.zeros(0, dtype=bool)
+        self._sense = np.zeros(0)
 
     @property
     def repellers(self) -> np.ndarray:
@@ -353,7 +433,7 @@ class ForceField:
     @property
     def repeller_set(self) -> RepellerSet:
         """All repellers as an immutable value (a copy)."""
-        return RepellerSet(self._H, self._sig, self._gain, self._virtual)
+        return RepellerSet(self._H, self._sig, self._gain, self._virtual, self._sense)
 
     def with_repellers(self, repellers: RepellerSet, goal: np.ndarray | None = None
                        ) -> ForceField:
@@ -374,6 +454,7 @@ class ForceField:
         other._sig = np.array(repellers.sigma, dtype=float)
         other._gain = np.array(repellers.gain, dtype=float)
         other._virtual = np.array(repellers.virtual, dtype=bool)
+        other._sense = np.array(repellers.sense, dtype=float)
         return other
 
     def copy(self) -> ForceField:
@@ -385,6 +466,7 @@ class ForceField:
         other._sig = self._sig.copy()
         other._gain = self._gain.copy()
         other._virtual = self._virtual.copy()
+        other._sense = self._sense.copy()
         return other
 
     def add_repeller(
@@ -423,8 +505,42 @@ class ForceField:
             self._sig = np.append(self._sig, s)
             self._gain = np.append(self._gain, k)
             self._virtual = np.append(self._virtual, bool(virtual))
+            self._sense = np.append(self._sense, 0.0)
             added += 1
         return added
+
+    def set_senses(self, sense: np.ndarray) -> None:
+        """Set the circulation sense of every repeller (R,), values in {−1, 0, +1}."""
+        sense = np.asarray(sense, dtype=float).reshape(-1)
+        if sense.shape != (self._H.shape[0],):
+            raise ValueError(f"sense must have shape ({self._H.shape[0]},), got {sense.shape}")
+        self._sense = np.sign(sense)
+
+    @property
+    def senses(self) -> np.ndarray:
+        """Circulation sense of every repeller (R,)."""
+        return self._sense.copy()
+
+    @property
+    def virtual_mask(self) -> np.ndarray:
+        """Which repellers are virtual (R,) bool."""
+        return self._virtual.copy()
+
+    def hand_distances(self, P: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
+        """Distances from the hand (the segment behind P, :attr:`hand_length`) to ``points``
+        (default: the non-virtual repellers), shape (k,)."""
+        H = self._H[~self._virtual] if points is None else np.asarray(points, float).reshape(
+            -1, self.dim)
+        if H.shape[0] == 0:
+            return np.zeros(0)
+        diff = np.asarray(P, dtype=float).reshape(1, self.dim) - H
+        if self.planar and self.dim == 3:
+            diff = diff.copy()
+            diff[:, 2] = 0.0
+        if self.hand_length > 0:
+            along = np.clip(diff @ self.hand_axis, 0.0, self.hand_length)
+            diff = diff - along[:, None] * self.hand_axis
+        return np.linalg.norm(diff, axis=1)
 
     def field(self, P: np.ndarray) -> np.ndarray:
         """Total field F(P) = AF_G(P) + Σ_H RF_H(P) (eq. 14 + 16), vectorised over points.
@@ -441,7 +557,13 @@ class ForceField:
         diff = self.goal - P2
         dist = np.linalg.norm(diff, axis=1, keepdims=True)
         F = np.where(dist > 1e-12, self.alpha * diff / np.maximum(dist, 1e-12), 0.0)
-        F += _repel(P2, self._H, self._sig, self._gain)
+        body_sigma = body_gain = None
+        if self.hand_length > 0:
+            body_sigma = np.full(self._H.shape[0], self.body_sigma)
+            body_gain = np.where(self._virtual, 0.0, self.body_gain)
+        F += _repel(P2, self._H, self._sig, self._gain, self._sense, self.circulation,
+                    self.hand_length, self.hand_axis, self.goal, self.planar, body_sigma,
+                    body_gain)
         return F[0] if single else F
 
     __call__ = field
@@ -561,16 +683,22 @@ class NavigatorState:
         The state of the nudge's random generator (``bit_generator.state``).
     reached : bool
         Whether the goal has been reached.
+    origin : ndarray (d,), optional
+        Where the navigation began (the line from it to the goal decides the sides on which
+        the obstacles are passed, :func:`choose_senses`); ``None`` before the first step.
     """
 
     repellers: RepellerSet
     recent: tuple[np.ndarray, ...]
     rng_state: Mapping[str, Any]
     reached: bool
+    origin: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "recent", tuple(_frozen(p) for p in self.recent))
         object.__setattr__(self, "rng_state", copy.deepcopy(dict(self.rng_state)))
+        if self.origin is not None:
+            object.__setattr__(self, "origin", _frozen(self.origin))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, NavigatorState):
@@ -579,7 +707,9 @@ class NavigatorState:
                 and len(self.recent) == len(other.recent)
                 and all(np.array_equal(a, b) for a, b in zip(self.recent, other.recent,
                                                              strict=True))
-                and self.rng_state == other.rng_state)
+                and self.rng_state == other.rng_state
+                and (self.origin is None) == (other.origin is None)
+                and (self.origin is None or np.array_equal(self.origin, other.origin)))
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -616,6 +746,15 @@ class Navigator:
         1.5 α, which it does at about 0.9 D > clearance for the default inaccuracy.
     seed : int
         Seed for the sideways nudge after a local minimum.
+    choose_sides : bool
+        Give every seen obstacle cluster the circulation sense of the side with the free
+        space (:func:`choose_senses`, an addition to §4.5); needs ``field.circulation > 0``
+        to have an effect. False: the report's field.
+    room : (lower, upper) corners, optional
+        Where the hand may go (e.g. the trained IK box): a side without room for the hand is
+        not chosen.
+    cluster_distance : float
+        Obstacle points closer than this (horizontally, single linkage) form one obstacle.
     """
 
     def __init__(
@@ -630,6 +769,9 @@ class Navigator:
         merge_distance: float | None = None,
         virtual_strength: float = 0.5,
         seed: int = 0,
+        choose_sides: bool = False,
+        room: tuple[np.ndarray, np.ndarray] | None = None,
+        cluster_distance: float = 0.05,
     ) -> None:
         if not isinstance(field, ForceField):
             raise TypeError(f"field must be a ForceField, got {type(field).__name__}")
@@ -651,15 +793,21 @@ class Navigator:
             else _positive("merge_distance", merge_distance, allow_zero=True)
         )
         self.virtual_strength = _positive("virtual_strength", virtual_strength)
+        self.choose_sides = bool(choose_sides)
+        self.room = None if room is None else (np.asarray(room[0], float).copy(),
+                                               np.asarray(room[1], float).copy())
+        self.cluster_distance = _positive("cluster_distance", cluster_distance)
         self._rng = np.random.default_rng(seed)
         self._recent: list[np.ndarray] = []
         self.reached = False
+        self.origin: np.ndarray | None = None
 
     @property
     def state(self) -> NavigatorState:
         """What has changed since construction, as an immutable value (copies)."""
         return NavigatorState(repellers=self.field.repeller_set, recent=tuple(self._recent),
-                              rng_state=self._rng.bit_generator.state, reached=self.reached)
+                              rng_state=self._rng.bit_generator.state, reached=self.reached,
+                              origin=self.origin)
 
     def restored(self, state: NavigatorState, goal: np.ndarray | None = None) -> Navigator:
         """A new navigator with this one's parameters and ``state`` (this one is unchanged).
@@ -674,16 +822,36 @@ class Navigator:
         other._rng.bit_generator.state = copy.deepcopy(dict(state.rng_state))
         other._recent = [np.array(p, dtype=float) for p in state.recent]
         other.reached = bool(state.reached)
+        other.origin = None if state.origin is None else np.array(state.origin, dtype=float)
         return other
 
-    def observe(self, obstacles: np.ndarray | None) -> int:
-        """Add repellers for newly seen obstacle points (k, d); returns how many were new."""
+    def observe(self, obstacles: np.ndarray | None, at: np.ndarray | None = None) -> int:
+        """Add repellers for newly seen obstacle points (k, d); returns how many were new.
+
+        With ``choose_sides`` the senses of all obstacle repellers are chosen again from
+        the line between the navigation's origin (``at`` before the first step) and the goal.
+        """
         if obstacles is None:
             return 0
         H = np.asarray(obstacles, dtype=float)
         if H.size == 0:
             return 0
-        return self.field.add_repeller(H, merge_distance=self.merge_distance)
+        added = self.field.add_repeller(H, merge_distance=self.merge_distance)
+        if added and self.choose_sides:
+            self.update_sides(at)
+        return added
+
+    def update_sides(self, at: np.ndarray | None = None) -> None:
+        """Choose the circulation senses of the obstacle repellers (:func:`choose_senses`)."""
+        origin = self.origin if self.origin is not None else at
+        if origin is None or self.field.dim != 3:
+            return
+        real = ~self.field.virtual_mask
+        sense = self.field.senses
+        sense[real] = choose_senses(self.field.repellers[real], origin, self.field.goal,
+                                    self.field.influence_radius, room=self.room,
+                                    cluster_distance=self.cluster_distance)
+        self.field.set_senses(sense)
 
     def _nudge(self, P: np.ndarray) -> np.ndarray:
         to_goal = self.field.goal - P
@@ -716,6 +884,10 @@ class Navigator:
         if not single:
             raise ValueError(f"P must be one position of shape (d,), got shape {np.shape(P)}")
         P = P2[0]
+        if self.origin is None:
+            self.origin = P.copy()
+            if self.choose_sides and len(self.field.repellers):
+                self.update_sides()
         self.observe(obstacles)
         G = self.field.goal
         if np.linalg.norm(G - P) <= self.goal_tolerance:
@@ -742,6 +914,86 @@ class Navigator:
         return self.field.step(P, self.step_length)
 
 
+def choose_senses(
+    points: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    clearance: float,
+    *,
+    room: tuple[np.ndarray, np.ndarray] | None = None,
+    cluster_distance: float = 0.05,
+) -> np.ndarray:
+    """The side on which to pass each seen obstacle, as a circulation sense per point.
+
+    An addition to §4.5 ("choosing the approach side from the free space seen"): the
+    obstacle points (k, 3) are grouped into obstacles (single linkage of their horizontal
+    positions, ``cluster_distance``); for each obstacle the lateral deviation from the
+    straight line ``start`` → ``goal`` needed to pass it ``clearance`` away on the right and
+    on the left is computed, and the side needing less is chosen — unless that side has no
+    room: the passing point leaves ``room`` (lower, upper corner) or comes closer than
+    ``clearance`` to another obstacle's points. Returns (k,) senses: +1 pass on the right
+    (the hand's right, looking along start → goal), −1 on the left.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    k = pts.shape[0]
+    if k == 0:
+        return np.zeros(0)
+    S = np.asarray(start, dtype=float)[:2]
+    G = np.asarray(goal, dtype=float)[:2]
+    u = G - S
+    norm = float(np.linalg.norm(u))
+    u = np.array([1.0, 0.0]) if norm < 1e-9 else u / norm
+    n = np.array([-u[1], u[0]])  # the left of the way
+    rel = pts[:, :2] - S
+    along, off = rel @ u, rel @ n
+    labels = (fcluster(linkage(pts[:, :2], "single"), cluster_distance, "distance")
+              if k > 1 else np.ones(1, dtype=int))
+    sense = np.zeros(k)
+    for c in np.unique(labels):
+        m = labels == c
+        lo, hi = float(off[m].min()), float(off[m].max())
+        a = float(np.clip(along[m].mean(), 0.0, max(norm, 0.0)))
+        costs = []
+        for side, lateral in ((+1.0, min(0.0, lo - clearance)), (-1.0, max(0.0, hi + clearance))):
+            q = S + a * u + lateral * n
+            cost = abs(lateral)
+            if room is not None and not (np.all(q >= np.asarray(room[0])[:2] - 1e-9)
+                                         and np.all(q <= np.asarray(room[1])[:2] + 1e-9)):
+                cost += 1.0
+            others = pts[~m, :2]
+            if others.shape[0] and np.min(np.linalg.norm(others - q, axis=1)) < clearance:
+                cost += 1.0
+            costs.append((cost, side))
+        sense[m] = min(costs)[1]
+    return sense
+
+
+@dataclass
+class ExplorationResult:
+    """Outcome of :func:`explore`: the overall field and one navigation per start."""
+
+    field: ForceField
+    runs: list[NavigationResult]
+
+
+def explore(field: ForceField, starts: np.ndarray, **kwargs: Any) -> ExplorationResult:
+    """Global exploration (§4.5): "the navigation is repeated for different starting
+    positions and thus an overall force vector field is constructed".
+
+    Navigates from each of ``starts`` (m, d) in turn through the field; the repellers that a
+    run places at null vectors stay for the next run, so the returned field is the overall
+    one of all runs. ``kwargs`` go to :func:`navigate`.
+    """
+    starts = np.asarray(starts, dtype=float).reshape(-1, field.dim)
+    overall = field.copy()
+    runs = []
+    for start in starts:
+        run = navigate(start, overall.goal, field=overall, **kwargs)
+        runs.append(run)
+        overall = run.field
+    return ExplorationResult(field=overall, runs=runs)
+
+
 def navigate(
     start: np.ndarray,
     goal: np.ndarray,
@@ -759,6 +1011,8 @@ def navigate(
     null_threshold: float = 0.05,
     stall_window: int = 20,
     seed: int = 0,
+    choose_sides: bool = False,
+    room: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> NavigationResult:
     """Navigate from ``start`` to ``goal`` through the force field (report §4.5).
 
@@ -786,6 +1040,8 @@ def navigate(
         Give up after this many steps.
     null_threshold, stall_window, seed
         Local-minimum handling, see :class:`Navigator`.
+    choose_sides, room
+        Side choice of the circulation, see :class:`Navigator`.
 
     Returns
     -------
@@ -816,9 +1072,11 @@ def navigate(
         null_threshold=null_threshold,
         stall_window=stall_window,
         seed=seed,
+        choose_sides=choose_sides,
+        room=room,
     )
     if obstacles is not None:
-        nav.observe(obstacles)
+        nav.observe(obstacles, at=S[0])
     P = S[0].copy()
     path = [P.copy()]
     for _ in range(int(max_steps)):

@@ -245,7 +245,8 @@ class NavigatorStatus:
     path since the last sensing; ``pairs_seen``: detector pairs when the sensing move began;
     ``seen``: obstacle points already turned into repellers; ``path``: commanded positions
     (the measured start first); ``opening``: commanded gripper opening; ``t_phase``: when
-    the phase began; ``n_sensing``: sensing moves done; ``message``: what went wrong.
+    the phase began; ``n_sensing``: sensing moves done; ``message``: what went wrong;
+    ``holds``: field steps refused in a row by the guard; ``path_length``: field path so far.
     """
 
     phase: str = "start"
@@ -260,6 +261,8 @@ class NavigatorStatus:
     t_phase: float = 0.0
     n_sensing: int = 0
     message: str = ""
+    holds: int = 0
+    path_length: float = 0.0
 
 
 #: The approach direction: the tool axis of the horizontal approach, world +x.
@@ -333,6 +336,10 @@ class RBFNavigator(LeafSystem):
         lift_step: float | None = None,
         grip_time: float = 1.2,
         hold_time: float = 1.0,
+        guard_distance: float = 0.0,
+        max_holds: int = 40,
+        max_path: float = 0.0,
+        arrive_tolerance: float = 0.0,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -364,6 +371,12 @@ class RBFNavigator(LeafSystem):
             raise ValueError("approach_step and lift_step must be positive")
         self._grip_time, self._hold_time = float(grip_time), float(hold_time)
         self._period = float(period)
+        for name, value in (("guard_distance", guard_distance), ("max_path", max_path),
+                            ("arrive_tolerance", arrive_tolerance)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self._guard, self._max_holds = float(guard_distance), int(max_holds)
+        self._max_path, self._arrive = float(max_path), float(arrive_tolerance)
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -425,6 +438,15 @@ class RBFNavigator(LeafSystem):
         nav.observe(pts[far])
         return int(obs.points.shape[0])
 
+    def _too_close(self, nav: Navigator, here: np.ndarray, there: np.ndarray) -> bool:
+        """Whether the step here → there brings the hand nearer than the guard distance to a
+        seen obstacle point (and nearer than it is now)."""
+        d_there = nav.field.hand_distances(there)
+        if d_there.size == 0:
+            return False
+        d_here = nav.field.hand_distances(here)
+        return bool(d_there.min() < self._guard and d_there.min() < d_here.min() - 1e-6)
+
     def _ramp(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
         d = b - a
         n = float(np.linalg.norm(d))
@@ -475,11 +497,34 @@ class RBFNavigator(LeafSystem):
         elif phase == "navigate":
             seen = self._observe(nav, obs, s.seen, goal)
             nxt = self._clip(nav.advance(s.target), goal)
-            path.append(nxt.copy())
-            new = replace(new, seen=seen, target=nxt,
-                          travelled=s.travelled + float(np.linalg.norm(nxt - s.target)))
-            if nav.reached:
+            holds, message = 0, s.message
+            if self._guard > 0 and not nav.reached and self._too_close(nav, s.target, nxt):
+                # Guard (repair): never step closer to a seen obstacle point than
+                # guard_distance; hold, and let the stall test place a virtual repeller.
+                nxt, holds = s.target.copy(), s.holds + 1
+            step = float(np.linalg.norm(nxt - s.target))
+            if not np.allclose(nxt, s.target):
+                path.append(nxt.copy())
+            new = replace(new, seen=seen, target=nxt, holds=holds,
+                          travelled=s.travelled + step, path_length=s.path_length + step)
+            at_pre_goal = bool(np.linalg.norm(nxt - self.pre_goal(goal)) <= max(
+                nav.goal_tolerance, 1e-9))
+            if self._arrive > 0:
+                # Repair: the grasp phase only begins with the measured hand at the pre-goal.
+                at_pre_goal = at_pre_goal and bool(
+                    np.linalg.norm(P - self.pre_goal(goal)) <= self._arrive)
+                if nav.reached and not at_pre_goal:
+                    nav.reached = False  # wait at the pre-goal for the measured hand
+            if nav.reached and at_pre_goal:
                 new = replace(new, phase="approach", t_phase=t)
+            elif self._max_holds and holds >= self._max_holds:
+                new = replace(new, phase="stopped", t_phase=t, message=message + (
+                    f"stopped: no step keeps {1000 * self._guard:.0f} mm from the obstacles "
+                    f"seen ({holds} steps held); "))
+            elif self._max_path > 0 and new.path_length > self._max_path:
+                new = replace(new, phase="stopped", t_phase=t, message=message + (
+                    f"stopped: no way to the pre-goal found within {self._max_path:.2f} m of "
+                    "path; "))
             elif (new.travelled >= self._sense_every and s.n_sensing < self._max_sensing
                   and np.linalg.norm(goal - nxt) > self._sense_until):
                 new = replace(new, phase="sense_hold", anchor=nxt.copy(), t_phase=t)

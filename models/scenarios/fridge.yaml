@@ -87,9 +87,22 @@ navigation:
   max_wall: 0.0
   noise_std: 1.0
   reach_tolerance: 0.01
+  # The repairs of issue #14 (false: the report's field as printed); see the schema.
+  repairs: true
+  circulation: 1.5
+  hand_length: 0.20
+  hand_clearance: 0.055
+  merge_distance: 0.02
+  guard_distance: 0.06
+  max_holds: 40
+  max_path: 1.2
+  arrive_tolerance: 0.012
+  sense_every: 0.08
+  max_sensing: 3
 
 # Random layouts of `kiel-drake evaluate fridge` (generator `flanking`: an obstacle on each
-# side in front of the goal, flanking the way in).
+# side in front of the goal, flanking the way in; `blocked`: one within 3 cm of the line from
+# the start to the goal; `cluttered`: three or more; `--layouts NAME` chooses one).
 layouts:
   generator: flanking
   goal_x: [0.84, 0.88]
@@ -101,6 +114,13 @@ layouts:
   start_x: 0.56
   start_y: [-0.10, 0.10]
   start_dz: [0.0, 0.03]
+  blocked_start_y: [0.14, 0.20]
+  blocked_x: [0.66, 0.72]
+  blocked_offset: 0.03
+  blocked_kinds: [bottle, can, carton]
+  extra: [1, 2]
+  extra_kinds: [can, carton]
+  max_draws: 40
 
 # Where unused pool bodies wait, held still, behind the robot (the next 0.25 m along -y).
 parking: [-0.9, 0.6, 0.0]

@@ -25,6 +25,35 @@ from where the hand moves straight in along its tool axis and grasps; the goal's
 (within ``navigation.goal_radius``) are neither repellers nor counted by the occupied-space
 check; a slow lift (5 mm/s) so the can does not slip. See
 :class:`~kiel_drake.systems.navigation.RBFNavigator`.
+
+**Repairs of issue #14** (``navigation.repairs``, default on; off runs the field as
+printed). Each keeps the report's structure — attractor of constant length α (eq. 14),
+repellers from the gradient of negated RBFs at the reconstructed points (eq. 15–16),
+repellers at null vectors — and adds what the report's text leaves open:
+
+* *Repellers on the hand, not on a point* (§4.4: "describing the occupied space of the
+  manipulator"): a second repeller term acts on the nearest point of the hand's segment
+  ``hand_length`` behind the tool centre (clearance ``hand_clearance``), so the hand's
+  body, not only its tip, keeps away from a passed obstacle.
+* *Obstacle points are columns* (the objects stand on the shelf; §4.5's field is drawn in
+  the plane, Fig. 29): repellers act horizontally (``ForceField(planar=True)``); a point
+  does not lift the hand over an obstacle it cannot pass over.
+* *Circulation* ("the manipulator will be pushed off and thus bypasses the obstacle"):
+  each repeller's push turned by 90° about the vertical (gain ``circulation``), weighted by
+  how much it stands between the hand and the goal; without it a repeller straight ahead
+  only balances the attractor (a null vector).
+* *Side from the free space seen*: the obstacle points are grouped into obstacles; each is
+  passed on the side needing less deviation from the line start → pre-goal that has room
+  (inside the trained workspace, clear of the other obstacles seen)
+  (:func:`~kiel_drake.planning.force_field.choose_senses`).
+* *Merged points* (``merge_distance``): points within 2 cm of a repeller add none; the sum
+  of dozens of repellers on one object would push far beyond σ's clearance.
+* *Sensing before the first move* and after every ``sense_every`` m (``max_sensing``).
+* *Grasp only at the pre-goal*: the approach begins only with the measured hand within
+  ``arrive_tolerance`` of the pre-goal.
+* *A guard and a clear stop*: no field step brings the hand nearer than ``guard_distance``
+  to a seen point; after ``max_holds`` refused steps or ``max_path`` m of path the hand
+  stops (phase ``stopped``) with a message, instead of pushing on into an obstacle.
 """
 
 from kiel_drake.behaviors.fridge.entry import BEHAVIOUR, FridgeTrials, run, summarise, trial_row

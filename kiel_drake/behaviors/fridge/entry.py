@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ from kiel_drake.behaviors.description import (
 )
 from kiel_drake.behaviors.fridge import calibration, ik, scene
 from kiel_drake.behaviors.fridge.episode import FridgeLoop
+from kiel_drake.behaviors.fridge.feasibility import PlannedPath, TrueGeometry, check_feasible
 from kiel_drake.behaviors.fridge.figures import write_figures
 from kiel_drake.behaviors.fridge.knowledge import FridgeKnowledge, prepare
 from kiel_drake.behaviors.fridge.measurement import FridgeResult
@@ -35,8 +37,8 @@ def _knowledge_folder(out: Path, knowledge_dir: str | None) -> Path:
 
 
 def prepare_knowledge(out: Path, *, scenario: FridgeScenario, seed: int = 0, log=print,
-                      knowledge_dir: str | None = None, relearn: bool = False
-                      ) -> FridgeKnowledge:
+                      knowledge_dir: str | None = None, relearn: bool = False,
+                      **_options: Any) -> FridgeKnowledge:
     """The HME and the IK mixture, loaded from ``knowledge_dir`` (default ``OUT/knowledge``)
     or learned and saved there."""
     return prepare(_knowledge_folder(out, knowledge_dir), seed=seed, relearn=relearn, log=log)
@@ -113,11 +115,14 @@ def trial_row(scenario: FridgeScenario, result: FridgeResult) -> dict[str, Any]:
         "goal_err_mm": result.goal_error_mm,
         "min_clearance_mm": result.min_clearance_mm,
         "object_clearance_mm": result.object_clearance_mm,
+        "path_m": result.path_length,
         "path_ratio": result.path_ratio,
         "lifted": result.lifted,
         "obstacle_points": result.obstacle_points,
         "repellers": result.repellers,
         "virtual": result.virtual_repellers,
+        "phase": result.phase,
+        "message": result.message.strip("; "),
         "max_shift_mm": max((p.shift_mm for p in result.final_poses if p.role != "goal"),
                             default=0.0),
         "sim_s": result.sim_time,
@@ -127,22 +132,66 @@ def trial_row(scenario: FridgeScenario, result: FridgeResult) -> dict[str, Any]:
     return row
 
 
-class FridgeTrials:
-    """The loop built once; trial after trial over the scenario's random layouts."""
+#: A layout is used only if the arm can reach the goal keeping this much room from the
+#: cabinet and the obstacles on the true geometry (m; twice the 10 mm clearance target).
+FEASIBILITY_PADDING = 0.02
 
-    def __init__(self, scenario: FridgeScenario, knowledge: FridgeKnowledge) -> None:
-        self.scenario = scenario
-        self.loop = FridgeLoop(scenario, knowledge)
+
+def with_layouts(scenario: FridgeScenario, layouts: str | None) -> FridgeScenario:
+    """The scenario with the layout generator ``layouts`` (None: its own)."""
+    if not layouts:
+        return scenario
+    if layouts not in scene.LAYOUT_GENERATORS:
+        raise ValueError(f"--layouts: unknown layout generator '{layouts}' (known: "
+                         f"{', '.join(scene.LAYOUT_GENERATORS)})")
+    return replace(scenario, layouts=replace(scenario.layouts, generator=layouts))
+
+
+def feasible_arrangement(scenario: FridgeScenario, seed: int
+                         ) -> tuple[scene.Arrangement, int, PlannedPath]:
+    """The first draw of ``seed``'s scenes on which a collision-free path for the arm exists
+    on the true geometry (OMPL RRT-Connect with Drake's collision checker, padding
+    :data:`FEASIBILITY_PADDING`); the draw and the plan (the full-knowledge baseline)."""
+    plan = None
+    for draw in range(max(1, int(scenario.layouts.max_draws))):
+        arrangement = scene.random_arrangement(scenario, seed, draw)
+        try:
+            scene.check_arrangement(scenario, arrangement, "layout", "")
+        except Exception:
+            continue
+        plan = check_feasible(scenario, arrangement, padding=FEASIBILITY_PADDING, seed=seed)
+        if plan.found:
+            return arrangement, draw, plan
+    raise ValueError(f"layouts '{scenario.layouts.generator}', seed {seed}: no feasible scene "
+                     f"in {scenario.layouts.max_draws} draws"
+                     + (f" (last: {plan.message})" if plan is not None else ""))
+
+
+class FridgeTrials:
+    """The loop built once; trial after trial over the scenario's random layouts, each
+    checked feasible on the true geometry first (:func:`feasible_arrangement`)."""
+
+    def __init__(self, scenario: FridgeScenario, knowledge: FridgeKnowledge,
+                 layouts: str | None = None) -> None:
+        self.scenario = with_layouts(scenario, layouts)
+        self.loop = FridgeLoop(self.scenario, knowledge)
 
     def run_trial(self, seed: int) -> dict[str, Any]:
-        arrangement = scene.random_arrangement(self.scenario, seed)
-        return trial_row(self.scenario, self.loop.run(arrangement, seed=seed))
+        arrangement, draw, plan = feasible_arrangement(self.scenario, seed)
+        row = trial_row(self.scenario, self.loop.run(arrangement, seed=seed))
+        geometry = TrueGeometry(self.scenario, arrangement)
+        row.update({"layout": self.scenario.layouts.generator, "draw": draw,
+                    "rrt_length": plan.length,
+                    "rrt_clearance_mm": 1000.0 * geometry.path_clearance(plan.path, 0.01),
+                    "rrt_s": plan.plan_time})
+        return row
 
 
 def make_runner(scenario: FridgeScenario, knowledge: FridgeKnowledge,
                 **options: Any) -> FridgeTrials:
-    """Build the loop once (the options only concern the knowledge, used by ``prepare``)."""
-    return FridgeTrials(scenario, knowledge)
+    """Build the loop once (``layouts``: the layout generator; the other options concern
+    the knowledge, used by ``prepare``)."""
+    return FridgeTrials(scenario, knowledge, layouts=options.get("layouts"))
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -165,6 +214,10 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "min_object_clearance_mm": stat(np.min, "object_clearance_mm"),
         "goal_error_mean_mm": stat(np.mean, "goal_err_mm"),
         "path_ratio_mean": stat(np.mean, "path_ratio"),
+        "path_m_mean": stat(np.mean, "path_m"),
+        "rrt_length_mean": stat(np.mean, "rrt_length"),
+        "rrt_clearance_mm_min": stat(np.min, "rrt_clearance_mm"),
+        "stopped": int(sum(r.get("phase") == "stopped" for r in rows)),
         "path_ratio_max": stat(np.max, "path_ratio"),
         "lifted": int(sum(bool(r.get("lifted")) for r in rows)),
         "wall_s_mean": stat(np.mean, "wall_s"),
@@ -182,6 +235,10 @@ def bench(*, seed: int = 0, trials: int = 1, log=print) -> list[dict[str, Any]]:
 
 
 _KNOWLEDGE_OPTIONS = (
+    Option(name="layouts", help="fridge: layout generator of the trials (flanking: an "
+           "obstacle on each side; blocked: one within 3 cm of the start-goal line; "
+           "cluttered: three or more); default the scenario's layouts.generator",
+           choices=tuple(scene.LAYOUT_GENERATORS), commands=("evaluate",)),
     Option(name="knowledge-dir", help="fridge: folder of the HME and IK mixture files (loaded "
            "if both are there, else learned and saved there; default OUT/knowledge)"),
     Option(name="relearn", help="fridge: calibrate and train again even if the knowledge "
@@ -231,6 +288,12 @@ BEHAVIOUR = Behaviour(
             Metric(key="goal_error_mean_mm", label="goal error (mean)", unit="mm"),
             Metric(key="path_ratio_mean", label="path ratio (mean)"),
             Metric(key="path_ratio_max", label="path ratio (max)"),
+            Metric(key="path_m_mean", label="hand path start to grasp (mean)", unit="m"),
+            Metric(key="rrt_length_mean", label="baseline: RRT-Connect path, shortened "
+                   "(mean, full knowledge)", unit="m"),
+            Metric(key="rrt_clearance_mm_min", label="baseline: RRT-Connect min clearance",
+                   unit="mm"),
+            Metric(key="stopped", label="trials stopped with a message"),
             Metric(key="lifted", label="goals lifted"),
             Metric(key="wall_s_mean", label="wall time per trial (mean)", unit="s"),
             Metric(key="reset_s_mean", label="reset of the built loop per trial (mean)",

@@ -85,20 +85,33 @@ class FridgeLoop:
         self._detector = builder.AddNamedSystem(
             "detector", ObstacleDetector(knowledge.hme, calibration.camera_pose))
         # The field's goal is replaced at every update by the pre-goal of the task goal.
-        field = ForceField(np.array(scenario.start, dtype=float), clearance=nav.clearance,
-                           inaccuracy=nav.inaccuracy)
-        navigator = Navigator(field, step_length=nav.step_length,
-                              goal_tolerance=nav.goal_tolerance)
+        repairs = bool(nav.repairs)
         margin = scene.WORKSPACE_MARGIN
+        room = (ik.WORKSPACE_LO + margin, ik.WORKSPACE_HI - margin)
+        field = ForceField(np.array(scenario.start, dtype=float), clearance=nav.clearance,
+                           inaccuracy=nav.inaccuracy,
+                           circulation=nav.circulation if repairs else 0.0,
+                           hand_length=nav.hand_length if repairs else 0.0,
+                           hand_clearance=nav.hand_clearance if repairs else None,
+                           planar=repairs)
+        navigator = Navigator(field, step_length=nav.step_length,
+                              goal_tolerance=nav.goal_tolerance, choose_sides=repairs,
+                              room=room, merge_distance=nav.merge_distance if repairs else None)
+        extra = dict(guard_distance=nav.guard_distance, max_holds=int(nav.max_holds),
+                     max_path=nav.max_path, arrive_tolerance=nav.arrive_tolerance,
+                     sense_every=nav.sense_every, max_sensing=int(nav.max_sensing)
+                     ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
-            navigator, tcp_position, approach=nav.approach,
-            bounds=(ik.WORKSPACE_LO + margin, ik.WORKSPACE_HI - margin),
+            navigator, tcp_position, approach=nav.approach, bounds=room,
             floor_below_goal=FLOOR_BELOW_GOAL, past_pre_goal=PAST_PRE_GOAL,
             approach_step=nav.approach_step, lift_step=nav.lift_step, lift=nav.lift,
-            grip_opening=nav.grip_opening, goal_radius=nav.goal_radius))
+            grip_opening=nav.grip_opening, goal_radius=nav.goal_radius, **extra))
         self._goal = builder.AddNamedSystem("task_goal", ConstantVectorSource(np.zeros(3)))
         ik_system = builder.AddNamedSystem("ik", RBFInverseKinematics(knowledge.ik))
-        self._monitor = builder.AddNamedSystem("monitor", ClearanceMonitor(self._plant))
+        # Collision = any negative signed distance at any simulation step: the monitor reads
+        # the scene graph at every step of the discrete plant.
+        self._monitor = builder.AddNamedSystem("monitor", ClearanceMonitor(
+            self._plant, period=float(scenario.station.time_step)))
         builder.Connect(station.GetOutputPort("hand.rgba"), grey.get_input_port())
         builder.Connect(grey.get_output_port(), self._noise.get_input_port())
         builder.Connect(self._noise.get_output_port(),
@@ -197,7 +210,7 @@ class FridgeLoop:
             status = status_port.Eval(nav_context)
             if status.phase in ("grasp", "lift", "done") and tcp_at_arrival is None:
                 tcp_at_arrival = self._arm_tcp()  # measured: forward kinematics of q
-            if status.phase == "done":
+            if status.phase in ("done", "stopped"):
                 break
         wall = time.perf_counter() - t_wall
         return self._measure(arrangement, placed, goal_model, z0, tcp_at_arrival, seed, wall,

@@ -43,6 +43,8 @@ __all__ = [
     "scenario_arrangement",
     "random_arrangement",
     "flanking_layout",
+    "blocked_layout",
+    "cluttered_layout",
     "LAYOUT_GENERATORS",
     "footprint",
     "goal_position",
@@ -111,20 +113,111 @@ def flanking_layout(scenario: FridgeScenario, rng: np.random.Generator) -> Arran
     return Arrangement(goal=goal, obstacles=(left, right), start=start)
 
 
+def _pool_left(scenario: FridgeScenario, used: Sequence[str], kinds: Sequence[str]
+               ) -> list[str]:
+    """The kinds of ``kinds`` of which the pool still has a body after ``used``."""
+    return [k for k in kinds if list(used).count(k) < scenario.kind(k).pool]
+
+
+def _geometric_draw(scenario: FridgeScenario, rng: np.random.Generator,
+                    draw: Callable[[np.random.Generator], Arrangement]) -> Arrangement:
+    """The first of up to ``layouts.max_draws`` draws that :func:`check_arrangement` accepts
+    (the last one if none: the check then names its problem)."""
+    arrangement = draw(rng)
+    for _ in range(max(1, int(scenario.layouts.max_draws)) - 1):
+        try:
+            check_arrangement(scenario, arrangement, "layout", "")
+            return arrangement
+        except ScenarioError:
+            arrangement = draw(rng)
+    return arrangement
+
+
+def blocked_layout(scenario: FridgeScenario, rng: np.random.Generator) -> Arrangement:
+    """An obstacle on the way in: within ``layouts.blocked_offset`` (3 cm) of the straight line
+    from the start to the goal (:class:`~.schema.Layouts`).
+
+    The hand starts off to one side (``blocked_start_y``), the goal stands in the middle, one
+    obstacle stands on the line between them at x in ``blocked_x`` and a second one flanks the
+    goal on the far side. Whether the arm can reach the goal at all is checked on the true
+    geometry before the scene is used (:mod:`.feasibility`).
+    """
+    r = scenario.layouts
+
+    def draw(g: np.random.Generator) -> Arrangement:
+        gx, gy = g.uniform(*r.goal_x), g.uniform(*r.goal_y)
+        side = 1.0 if g.uniform() < 0.5 else -1.0
+        z = scenario.shelf.top + scenario.goal.grasp_height + g.uniform(*r.start_dz)
+        start = np.array([r.start_x, side * g.uniform(*r.blocked_start_y), z])
+        goal = np.array([gx, gy])
+        bx = g.uniform(*r.blocked_x)
+        t = (bx - start[0]) / (gx - start[0])
+        on_line = start[:2] + t * (goal - start[:2])
+        u = (goal - start[:2]) / np.linalg.norm(goal - start[:2])
+        n = np.array([-u[1], u[0]])
+        p = on_line + g.uniform(-r.blocked_offset, r.blocked_offset) * n
+        kinds = _pool_left(scenario, [scenario.goal.kind], r.blocked_kinds) or [r.left_kind]
+        blocker = Placement(kind=str(g.choice(kinds)), x=float(p[0]), y=float(p[1]),
+                            yaw=float(g.uniform(0.0, np.pi)))
+        flank_kinds = _pool_left(scenario, [scenario.goal.kind, blocker.kind],
+                                 [r.right_kind, r.left_kind]) or [r.left_kind]
+        flank = Placement(kind=str(flank_kinds[0]), x=float(gx - g.uniform(*r.front)),
+                          y=float(gy - side * g.uniform(*r.side)))
+        return Arrangement(goal=Placement(kind=scenario.goal.kind, x=float(gx), y=float(gy)),
+                           obstacles=(blocker, flank),
+                           start=tuple(float(v) for v in start))  # type: ignore[arg-type]
+
+    return _geometric_draw(scenario, rng, draw)
+
+
+def cluttered_layout(scenario: FridgeScenario, rng: np.random.Generator) -> Arrangement:
+    """Three or more obstacles: the two flanking ones and ``layouts.extra`` more of
+    ``extra_kinds`` anywhere on the shelf (each scene checked on the true geometry before it
+    is used, :mod:`.feasibility`)."""
+    r = scenario.layouts
+    shelf = scenario.shelf
+
+    def draw(g: np.random.Generator) -> Arrangement:
+        base = flanking_layout(scenario, g)
+        used = [base.goal.kind] + [o.kind for o in base.obstacles]
+        extra = []
+        for _ in range(int(g.integers(int(r.extra[0]), int(r.extra[1]) + 1))):
+            kinds = _pool_left(scenario, used, r.extra_kinds) or _pool_left(
+                scenario, used, [k.name for k in scenario.kinds if k.name != base.goal.kind])
+            if not kinds:
+                break
+            kind = str(g.choice(kinds))
+            used.append(kind)
+            extra.append(Placement(kind=kind,
+                                   x=float(g.uniform(shelf.front + 0.05,
+                                                     shelf.front + shelf.depth - 0.05)),
+                                   y=float(g.uniform(-0.5 * shelf.width + 0.05,
+                                                     0.5 * shelf.width - 0.05)),
+                                   yaw=float(g.uniform(0.0, np.pi))))
+        return Arrangement(goal=base.goal, obstacles=base.obstacles + tuple(extra),
+                           start=base.start)
+
+    return _geometric_draw(scenario, rng, draw)
+
+
 #: Layout generators by name: ``(scenario, rng) -> Arrangement``.
 LAYOUT_GENERATORS: dict[str, Callable[[FridgeScenario, np.random.Generator], Arrangement]] = {
     "flanking": flanking_layout,
+    "blocked": blocked_layout,
+    "cluttered": cluttered_layout,
 }
 
 
-def random_arrangement(scenario: FridgeScenario, seed: int) -> Arrangement:
+def random_arrangement(scenario: FridgeScenario, seed: int, draw: int = 0) -> Arrangement:
     """The random scene of ``seed`` from the scenario's layout generator (its own random
-    generator: the scene of a seed does not depend on other trials)."""
+    generator: the scene of a seed does not depend on other trials); ``draw`` > 0 gives the
+    next scenes of the same seed (when a scene is infeasible, :mod:`.feasibility`)."""
     generator = LAYOUT_GENERATORS.get(scenario.layouts.generator)
     if generator is None:
         raise ScenarioError(f"unknown layout generator '{scenario.layouts.generator}' (known: "
                             f"{', '.join(LAYOUT_GENERATORS)})")
-    return generator(scenario, np.random.default_rng(int(seed)))
+    rng = np.random.default_rng([int(seed), int(draw)] if draw else int(seed))
+    return generator(scenario, rng)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -260,6 +353,19 @@ def check_layouts(scenario: FridgeScenario, where: str, samples: int = 200) -> N
         if getattr(r, name) not in names:
             raise ScenarioError(f"{where}: field 'layouts.{name}': unknown kind "
                                 f"'{getattr(r, name)}' (kinds: {', '.join(names)})")
+    for name in ("blocked_kinds", "extra_kinds"):
+        for kind in getattr(r, name):
+            if kind not in names:
+                raise ScenarioError(f"{where}: field 'layouts.{name}': unknown kind "
+                                    f"'{kind}' (kinds: {', '.join(names)})")
+    for name in ("blocked_start_y", "blocked_x", "extra"):
+        pair = getattr(r, name)
+        if len(pair) != 2 or pair[0] > pair[1]:
+            raise ScenarioError(f"{where}: field 'layouts.{name}': expected [low, high] with "
+                                f"low <= high, got {pair}")
+    if not r.blocked_offset >= 0 or int(r.max_draws) < 1:
+        raise ScenarioError(f"{where}: field 'layouts.blocked_offset' must be >= 0 and "
+                            f"'layouts.max_draws' >= 1")
     for seed in range(int(samples)):
         arrangement = random_arrangement(scenario, seed)
         wanted = [arrangement.goal.kind] + [o.kind for o in arrangement.obstacles]

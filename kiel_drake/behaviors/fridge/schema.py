@@ -147,13 +147,42 @@ class Navigation:
     noise_std: float = 1.0
     #: Where the arm's hand is "reached": goal error at the grasp within this (m).
     reach_tolerance: float = 0.01
+    #: The additions to §4.5 of issue #14 (documented in :mod:`kiel_drake.behaviors.fridge`):
+    #: false runs the report's field as printed (attractor, repellers at the points, virtual
+    #: repellers at null vectors) with none of the following.
+    repairs: bool = True
+    #: Circulation gain τ about each repeller (its push turned 90° about the vertical, the
+    #: sense of the side with the free space seen).
+    circulation: float = 1.5
+    #: Length (m) of the hand behind the tool centre point on which the repellers act (tool
+    #: 90 mm, flange and wrist): the hand is a segment, not a point (§4.4's occupied space).
+    hand_length: float = 0.20
+    #: Clearance (m) the hand's segment behind the tool centre keeps from seen points (its
+    #: half-width 55 mm; the tool centre itself keeps ``clearance``).
+    hand_clearance: float = 0.055
+    #: Obstacle points closer than this to an existing repeller add none (m): the same point
+    #: of the obstacle within the reconstruction's inaccuracy (the sum of many repellers on
+    #: one object would otherwise push far beyond the clearance).
+    merge_distance: float = 0.02
+    #: No field step brings the hand nearer than this to a seen obstacle point (m); after
+    #: ``max_holds`` refused steps in a row the hand stops with a message.
+    guard_distance: float = 0.06
+    max_holds: int = 40
+    #: Field path (m) after which the hand stops with a message (no way found).
+    max_path: float = 1.2
+    #: The grasp phase begins only with the measured hand this near the pre-goal (m).
+    arrive_tolerance: float = 0.012
+    #: Sensing moves: before the first step and after every ``sense_every`` m of path, at most
+    #: ``max_sensing`` in all (while the goal is further than 0.16 m).
+    sense_every: float = 0.08
+    max_sensing: int = 3
 
 
 @dataclass
 class Layouts:
     """Random layouts for ``evaluate``: which generator and its ranges ([low, high]).
 
-    ``flanking`` (the only generator yet): the goal in the middle, one obstacle on each side
+    ``flanking``: the goal in the middle, one obstacle on each side
     in front of it, ``front`` m nearer than the goal and ``side`` m beside it (axis to axis,
     each side drawn independently) — they flank the hand's way in and leave a gap of at least
     2 × side − 2 × radius for the 110 mm hand. The start of the hand: x = ``start_x``, y in
@@ -172,6 +201,21 @@ class Layouts:
     start_x: float = 0.56
     start_y: list[float] = field(default_factory=lambda: [-0.10, 0.10])
     start_dz: list[float] = field(default_factory=lambda: [0.0, 0.03])
+    #: ``blocked``: the hand starts ``blocked_start_y`` (|y|, side drawn) off the middle, an
+    #: obstacle of one of ``blocked_kinds`` stands at x in ``blocked_x`` at most
+    #: ``blocked_offset`` m (axis) beside the straight line from the start to the goal, and
+    #: one obstacle flanks the goal on the other side (``front``, ``side``).
+    blocked_start_y: list[float] = field(default_factory=lambda: [0.14, 0.20])
+    blocked_x: list[float] = field(default_factory=lambda: [0.66, 0.72])
+    blocked_offset: float = 0.03
+    blocked_kinds: list[str] = field(default_factory=lambda: ["bottle", "can", "carton"])
+    #: ``cluttered``: the two flanking obstacles and ``extra`` [low, high] more of
+    #: ``extra_kinds`` anywhere on the shelf (three or more obstacles).
+    extra: list[int] = field(default_factory=lambda: [1, 2])
+    extra_kinds: list[str] = field(default_factory=lambda: ["can", "carton"])
+    #: Draws per seed until a scene passes the geometric checks and, before it is run, the
+    #: feasibility check on the true geometry (:mod:`.feasibility`).
+    max_draws: int = 40
 
 
 @dataclass
@@ -221,7 +265,10 @@ class FridgeScenario:
             if not getattr(n, name) > 0:
                 raise ScenarioError(f"{where}: field 'navigation.{name}': must be positive, got "
                                     f"{getattr(n, name)}")
-        for name in ("inaccuracy", "goal_radius", "max_wall", "noise_std"):
+        for name in ("inaccuracy", "goal_radius", "max_wall", "noise_std", "circulation",
+                     "hand_length", "hand_clearance", "merge_distance", "guard_distance",
+                     "max_holds", "max_path",
+                     "arrive_tolerance", "sense_every", "max_sensing"):
             if getattr(n, name) < 0:
                 raise ScenarioError(f"{where}: field 'navigation.{name}': must be >= 0, got "
                                     f"{getattr(n, name)}")
