@@ -107,3 +107,49 @@ def test_cli_reports_a_corrupt_knowledge_file_and_keeps_it(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.count("\n") == 0 and "hme.json" in err
     assert (knowledge / "hme.json").read_text() == '{"kind": "hme_reconstructor", "vers'
+
+
+@pytest.mark.parametrize("layouts", ["blocked", "cluttered", "flanking"])
+def test_layouts_are_what_they_say_and_feasible_on_the_true_geometry(layouts):
+    """blocked: an obstacle within 3 cm of the line start → goal; cluttered: three or more
+    obstacles; each used scene has a collision-free path for the arm on the true geometry
+    (RRT-Connect on Drake's collision checker) keeping 20 mm of room."""
+    import numpy as np
+
+    from kiel_drake.behaviors.fridge import entry
+    from kiel_drake.behaviors.fridge.feasibility import TrueGeometry
+
+    scenario = entry.with_layouts(fridge.load_fridge_scenario(), layouts)
+    for seed in (0, 1):
+        arrangement, draw, plan = entry.feasible_arrangement(scenario, seed)
+        assert plan.found and draw >= 0
+        assert entry.feasible_arrangement(scenario, seed)[0] == arrangement  # seeded
+        offsets = np.abs(scene.line_offsets(scenario, arrangement))
+        if layouts == "blocked":
+            assert offsets.min() <= scenario.layouts.blocked_offset + 1e-9
+        if layouts == "cluttered":
+            assert len(arrangement.obstacles) >= 3
+        geometry = TrueGeometry(scenario, arrangement)
+        assert geometry.path_clearance(plan.path, 0.01) >= entry.FEASIBILITY_PADDING - 1e-3
+        assert np.allclose(plan.path[0], arrangement.start)
+        assert np.allclose(plan.path[-1], scene.goal_position(scenario, arrangement))
+
+
+def test_feasibility_refuses_a_layout_with_the_approach_blocked():
+    """An obstacle standing right in front of the goal: no path (the straight approach hits
+    it) — such a scene is never used."""
+    from kiel_drake.behaviors.fridge.feasibility import check_feasible
+
+    scenario = fridge.load_fridge_scenario()
+    a = fridge.scenario_arrangement(scenario)
+    blocked = fridge.Arrangement(goal=a.goal, obstacles=(fridge.Placement(
+        kind="can", x=a.goal.x - 0.07, y=a.goal.y),), start=a.start)
+    plan = check_feasible(scenario, blocked)
+    assert not plan.found and "not free" in plan.message
+
+
+def test_unknown_layouts_option_is_refused():
+    from kiel_drake.behaviors.fridge import entry
+
+    with pytest.raises(ValueError, match="--layouts: unknown layout generator 'zigzag'"):
+        entry.with_layouts(fridge.load_fridge_scenario(), "zigzag")

@@ -9,7 +9,9 @@ from kiel_drake.planning.force_field import (
     NavigatorState,
     RepellerSet,
     attractor_field,
+    choose_senses,
     default_gain,
+    explore,
     navigate,
     repeller_field,
     repeller_potential,
@@ -235,3 +237,67 @@ def test_bad_arguments():
         navigate([1.0, 0.0, 0.0], [0.5, 0.0, 0.0], field=ff)
     with pytest.raises(TypeError, match="sense"):
         navigate([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], sense=3)
+
+
+def _wall(y0, y1, x, n=9):
+    """Obstacle points on a short wall across the way (x fixed), at grasp height."""
+    return np.column_stack([np.full(n, x), np.linspace(y0, y1, n), np.full(n, 0.4)])
+
+
+def test_report_field_stalls_head_on_and_circulation_bypasses():
+    """A wall straight across the line start → goal: the report's field balances the
+    attractor in front of it (null vectors, virtual repellers); with the circulation and the
+    side chosen from the points the hand passes it with the clearance."""
+    start, goal = np.array([0.0, 0.0, 0.4]), np.array([0.5, 0.02, 0.4])
+    wall = _wall(-0.06, 0.08, 0.25)
+    plain = navigate(start, goal, obstacles=wall, clearance=0.05, step_length=0.01,
+                     max_steps=150)
+    ff = ForceField(goal, clearance=0.05, circulation=1.5, planar=True)
+    repaired = navigate(start, goal, obstacles=wall, field=ff, step_length=0.01,
+                        max_steps=150, choose_sides=True)
+    assert repaired.reached
+    d = np.linalg.norm(repaired.path[:, None, :2] - wall[None, :, :2], axis=2).min()
+    assert d > 0.04
+    # The plain field ran into a null vector in front of the wall (a virtual repeller was
+    # needed to get on); the circulation bypasses it without one.
+    assert len(plain.virtual_repellers) >= 1
+    assert len(repaired.virtual_repellers) == 0
+
+
+def test_choose_senses_takes_the_side_with_room():
+    start, goal = np.array([0.0, 0.0, 0.4]), np.array([0.5, 0.0, 0.4])
+    blocker = _wall(-0.02, 0.05, 0.25)  # mostly left of the line: pass it on the right ...
+    sense = choose_senses(blocker, start, goal, 0.06)
+    assert np.all(sense == 1.0)
+    # ... unless a second obstacle on the right leaves no room there.
+    right = _wall(-0.14, -0.10, 0.25, n=5)
+    both = np.vstack([blocker, right])
+    sense = choose_senses(both, start, goal, 0.06, cluster_distance=0.03)
+    assert np.all(sense[: len(blocker)] == -1.0)
+
+
+def test_hand_segment_repeller_keeps_the_body_away():
+    """A point beside the hand's segment (behind the tool centre) pushes it sideways only
+    when the hand length is set; at the tip the first term acts as before."""
+    goal = np.array([1.0, 0.0, 0.4])
+    point = np.array([[0.35, 0.05, 0.4]])
+    tip_only = ForceField(goal, clearance=0.05)
+    tip_only.add_repeller(point)
+    body = ForceField(goal, clearance=0.05, hand_length=0.2, hand_clearance=0.05)
+    body.add_repeller(point)
+    P = np.array([0.45, 0.0, 0.4])  # the point is 10 cm behind the tip, 5 cm beside
+    assert abs(tip_only.field(P)[1]) < 0.05
+    assert body.field(P)[1] < -0.5  # pushed to −y, away from the point
+    assert np.isclose(body.hand_distances(P)[0], 0.05)
+
+
+def test_explore_builds_one_field_from_several_starts():
+    goal = np.array([0.5, 0.0, 0.4])
+    ff = ForceField(goal, clearance=0.05)
+    ff.add_repeller(_wall(-0.03, 0.03, 0.25, n=7))
+    starts = np.array([[0.0, y, 0.4] for y in (-0.1, 0.0, 0.1)])
+    out = explore(ff, starts, step_length=0.01, max_steps=300)
+    assert len(out.runs) == 3
+    assert len(out.field.repellers) >= len(ff.repellers)
+    assert len(out.field.repellers) == len(out.runs[-1].repellers)
+    assert sum(r.reached for r in out.runs) >= 2
