@@ -4,7 +4,7 @@
 # at x = 0.65, 3 mm over the shelf's front edge, which this scenario refuses) the report's
 # field collided here (clearance -24 mm). Layered over models/scenarios/fridge.yaml:
 #   kiel-drake run fridge --scenario examples/fridge_blocked_near.yaml
-goal: {kind: goal_can, position: [0.86, -0.03]}
+goal: {kind: goal_can, position: [0.86, -0.03], hint: [0.85, 0.0]}
 obstacles:
 - {kind: can, position: [0.80, 0.21]}
 - {kind: bottle, position: [0.655, 0.09]}

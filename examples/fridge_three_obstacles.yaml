@@ -3,7 +3,7 @@
 # hand starts off-centre too. Layered over models/scenarios/fridge.yaml:
 #   kiel-drake run fridge --scenario examples/fridge_three_obstacles.yaml
 # Lengths in m, angles in rad.
-goal: {kind: goal_can, position: [0.87, 0.03]}
+goal: {kind: goal_can, position: [0.87, 0.03], hint: [0.85, 0.05]}
 obstacles:
 - {kind: can, position: [0.78, 0.20]}
 - {kind: bottle, position: [0.80, -0.13]}

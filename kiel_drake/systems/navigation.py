@@ -30,6 +30,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import Navigator, NavigatorState
+from kiel_drake.planning.goal_points import estimate_goal
 from kiel_drake.vision.flow import track_points
 from kiel_drake.vision.susan import susan_corners
 
@@ -40,6 +41,7 @@ __all__ = [
     "RBFInverseKinematics",
     "NavigatorStatus",
     "RBFNavigator",
+    "GoalEstimator",
     "detect_obstacles",
 ]
 
@@ -412,6 +414,9 @@ class RBFNavigator(LeafSystem):
         goal = np.array(self.get_input_port(2).Eval(context), dtype=float)
         if not np.all(np.isfinite(goal)):
             raise ValueError(f"RBFNavigator: the goal input is not finite: {goal}")
+        if self._bounds is not None:  # a goal seen by the camera stays where the arm can go
+            goal = np.clip(goal, self._bounds[0] + [self._approach, 0.0, 0.0],
+                           self._bounds[1])
         return goal
 
     def _navigator(self, context, goal: np.ndarray) -> Navigator:
@@ -569,3 +574,56 @@ class RBFNavigator(LeafSystem):
         goal = s.goal if np.all(np.isfinite(s.goal)) else self._template.field.goal
         output.set_value(self._template.field.with_repellers(state.repellers,
                                                              self.pre_goal(goal)))
+
+
+class GoalEstimator(LeafSystem):
+    """The grasp goal from the reconstructed points (Fig. 26: the points of G), not given.
+
+    ::
+
+                      ┌───────────────┐
+        obstacles ───→│ GoalEstimator │──→ goal  (3: the grasp position)
+                      └───────────────┘
+
+    The task names which object to fetch: the one standing nearest ``hint`` (x, y) on the
+    shelf, of radius ``radius``, grasped at height ``grasp_z``; its axis comes from the
+    points of the detector (:func:`~kiel_drake.planning.goal_points.estimate_goal`, points in
+    ``z_band``, seen from the last sensing pose) and is refined with every new sensing pair.
+    Until a group of points is found the output is the hint itself. Stateless: the output is
+    a function of the observation (recomputed when it changes); the hint is a numeric
+    parameter of the Context (:meth:`set_hint`).
+    """
+
+    def __init__(self, hint: np.ndarray, radius: float, grasp_z: float,
+                 z_band: tuple[float, float] | None = None) -> None:
+        super().__init__()
+        hint = np.asarray(hint, dtype=float).reshape(-1)
+        if hint.shape != (2,) or not np.all(np.isfinite(hint)):
+            raise ValueError(f"hint must be a finite (x, y), got {hint}")
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"radius must be positive, got {radius!r}")
+        self._radius, self._z = float(radius), float(grasp_z)
+        self._band = None if z_band is None else (float(z_band[0]), float(z_band[1]))
+        self._hint = self.DeclareNumericParameter(BasicVector(hint))
+        self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
+        self.DeclareVectorOutputPort("goal", 3, self._calc,
+                                     {self.all_input_ports_ticket(),
+                                      self.all_parameters_ticket()})
+
+    def set_hint(self, context, hint: np.ndarray) -> None:
+        """Use ``hint`` (x, y) in ``context`` (this system's)."""
+        hint = np.asarray(hint, dtype=float).reshape(-1)
+        if hint.shape != (2,) or not np.all(np.isfinite(hint)):
+            raise ValueError(f"hint must be a finite (x, y), got {hint}")
+        context.get_mutable_numeric_parameter(self._hint).SetFromVector(hint)
+
+    def estimate(self, context):
+        """The :class:`~kiel_drake.planning.goal_points.GoalEstimate` in ``context``."""
+        obs: ObstacleObservation = self.get_input_port(0).Eval(context)
+        hint = context.get_numeric_parameter(self._hint).get_value()
+        eye = None if obs.key_pose is None else obs.key_pose.translation()
+        return estimate_goal(obs.points, hint, self._radius, viewpoint=eye, z_band=self._band)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        est = self.estimate(context)
+        output.SetFromVector([est.xy[0], est.xy[1], self._z])

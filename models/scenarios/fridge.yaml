@@ -60,9 +60,13 @@ kinds:
   contact_resolution: 0.04
   pool: 1
 
-# The object to fetch (the middle can of Fig. 25) and where it stands; its position is the
-# loop's task input. The tool centre point grasps it 75 mm above the shelf.
-goal: {kind: goal_can, position: [0.86, 0.0], yaw: 0.0, mass: 0.15, grasp_height: 0.075}
+# The object to fetch (the middle can of Fig. 25) and where it stands (ground truth: where
+# the scene puts it). The task names it — the goal_can standing nearest `hint`, about 86 cm
+# in, in the middle — and with `source: camera` the loop finds its position in the
+# reconstructed points (Fig. 26); `source: given` hands the loop `position` (the report's
+# known goal). The tool centre point grasps it 75 mm above the shelf.
+goal: {kind: goal_can, position: [0.86, 0.0], yaw: 0.0, mass: 0.15, grasp_height: 0.075,
+       source: camera, hint: [0.86, 0.0]}
 
 # The obstacles of Fig. 25: a can on the left and a bottle on the right.
 obstacles:

@@ -3,7 +3,11 @@
 1. The eye-in-hand camera (``models/scenarios/dot_sheet.yaml``: wide angle, 75° field of
    view, barrel distortion k1 = −0.3, k2 = 0.1 applied by
    :class:`~kiel_drake.systems.camera.GreyCamera`) points straight down at a sheet of dots on
-   the floor and backs off it in 10 steps of 50 mm (camera 0.2 … 0.7 m above the sheet).
+   the floor and backs off it in 12 steps of 50 mm (camera 0.12 … 0.72 m above the sheet:
+   from 0.12 m, so that obstacles as near as the front of the shelf seen from the start
+   are in the trained range; issue #14 — from 0.2 m, points at 0.14–0.19 m came back
+   17 mm off in the median, now 3.4 mm; the marker dot seen from 0.12 m covers up to 8 %
+   of the image).
    At each step the arm is placed at the joint angles of the analytic IK (kinematically:
    nothing touches, so the settled state of a simulated move is exactly that), the image is
    rendered by Drake's VTK renderer and the dots are extracted
@@ -141,7 +145,8 @@ class CalibrationSequence:
 
 
 def _associate(image: np.ndarray, X_WC: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
-    centres, areas = detect_dots(image)
+    # Dots up to 8 % of the image: the marker dot seen from 0.12 m (near obstacles).
+    centres, areas = detect_dots(image, max_area=int(0.08 * image.shape[0] * image.shape[1]))
     marker = find_marker(centres, areas)
     if marker is None:
         raise RuntimeError("calibration: the marker dot is not in view")
@@ -155,9 +160,9 @@ def _associate(image: np.ndarray, X_WC: RigidTransform) -> tuple[np.ndarray, np.
 
 def record_calibration(
     *,
-    n_steps: int = 10,
+    n_steps: int = 12,
     step: float = 0.05,
-    start: float = 0.2,
+    start: float = 0.12,
     offset: tuple[float, float] = (0.007, -0.004),
     renderer: KinematicRenderer | None = None,
     seed: int = 0,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -113,6 +114,7 @@ def trial_row(scenario: FridgeScenario, result: FridgeResult) -> dict[str, Any]:
         "reached": result.reached,
         "collided": result.collided,
         "goal_err_mm": result.goal_error_mm,
+        "goal_vision_err_mm": result.goal_vision_error_mm,
         "min_clearance_mm": result.min_clearance_mm,
         "object_clearance_mm": result.object_clearance_mm,
         "path_m": result.path_length,
@@ -213,6 +215,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "min_clearance_mm": stat(np.min, "min_clearance_mm"),
         "min_object_clearance_mm": stat(np.min, "object_clearance_mm"),
         "goal_error_mean_mm": stat(np.mean, "goal_err_mm"),
+        "goal_vision_error_mean_mm": stat(np.mean, "goal_vision_err_mm"),
+        "goal_vision_error_max_mm": stat(np.max, "goal_vision_err_mm"),
         "path_ratio_mean": stat(np.mean, "path_ratio"),
         "path_m_mean": stat(np.mean, "path_m"),
         "rrt_length_mean": stat(np.mean, "rrt_length"),
@@ -225,13 +229,67 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def navigation_step_rows(scenario: FridgeScenario, mixture, seed: int = 0,
+                         n_points: int = 80, n_steps: int = 300) -> list[dict[str, Any]]:
+    """Wall time of one navigation step — the field update (new obstacle points, side
+    choice, one field step with the guard's distances) plus one IK-mixture query — with the
+    repairs and with the report's plain field; ``n_points`` obstacle points seen in three
+    sensing pairs (as the loop senses), the steps in between only stepping."""
+    from kiel_drake.planning.force_field import ForceField, Navigator
+
+    nav = scenario.navigation
+    rng = np.random.default_rng(seed)
+    start, goal = np.array([0.56, 0.15, 0.38]), np.array([0.74, 0.0, 0.375])
+    centres = np.array([[0.68, 0.08], [0.80, -0.17], [0.80, 0.17]])
+    pts = np.column_stack([centres[rng.integers(0, 3, n_points)]
+                           + rng.normal(0, 0.015, (n_points, 2)),
+                           rng.uniform(0.33, 0.42, n_points)])
+    room = (ik.WORKSPACE_LO + scene.WORKSPACE_MARGIN, ik.WORKSPACE_HI - scene.WORKSPACE_MARGIN)
+    rows = []
+    for label, repairs in (("navigation step, repairs", True), ("navigation step, plain "
+                                                                  "field", False)):
+        ff = ForceField(goal, clearance=nav.clearance, inaccuracy=nav.inaccuracy,
+                        circulation=nav.circulation if repairs else 0.0,
+                        hand_length=nav.hand_length if repairs else 0.0,
+                        hand_clearance=nav.hand_clearance if repairs else None,
+                        planar=repairs)
+        navigator = Navigator(ff, step_length=nav.step_length, choose_sides=repairs,
+                              room=room, merge_distance=nav.merge_distance if repairs else None)
+        P = start.copy()
+        times = []
+        for k in range(n_steps):
+            batch = k // (n_steps // 3) if k % (n_steps // 3) == 0 else None
+            seen = None if batch is None else pts[batch * n_points // 3:
+                                                  (batch + 1) * n_points // 3]
+            t0 = time.perf_counter()
+            nxt = navigator.advance(P, seen)
+            if repairs:
+                ff.hand_distances(nxt)
+            mixture.query(np.clip(nxt, *room))
+            times.append(time.perf_counter() - t0)
+            P = np.clip(nxt, *room)
+            if navigator.reached:
+                navigator.reached = False
+                P = start.copy()
+        t = 1000.0 * np.array(times)
+        # Judged on the median: on a shared machine the tail is other processes' time.
+        rows.append({"stage": label, "repellers": len(ff.repellers),
+                     "median_ms": float(np.median(t)), "mean_ms": float(t.mean()),
+                     "p95_ms": float(np.percentile(t, 95)), "target_ms": 2.0,
+                     "ok": bool(np.median(t) <= 2.0)})
+    return rows
+
+
 def bench(*, seed: int = 0, trials: int = 1, log=print) -> list[dict[str, Any]]:
-    """IK mixture vs Drake IK on the RX90 (§4.4) and reconstruction on rendered images (§4.3)."""
+    """IK mixture vs Drake IK on the RX90 (§4.4), reconstruction on rendered images (§4.3)
+    and the navigation step (§4.5: field update + one IK query)."""
     log("IK mixture vs Drake InverseKinematics ...")
     rows = ik.ik_benchmark_rows(seed)
+    log("navigation step (field update + one IK-mixture query) ...")
+    nav_rows = navigation_step_rows(load_fridge_scenario(), ik.train_ik(seed=seed), seed)
     log("HME on rendered dot-sheet images (held-out sequence) ...")
     rec, _ = calibration.reconstruction_rows(seed)
-    return rows + rec
+    return rows + nav_rows + rec
 
 
 _KNOWLEDGE_OPTIONS = (
@@ -286,6 +344,10 @@ BEHAVIOUR = Behaviour(
             Metric(key="min_object_clearance_mm", label="min clearance from obstacles",
                    unit="mm"),
             Metric(key="goal_error_mean_mm", label="goal error (mean)", unit="mm"),
+            Metric(key="goal_vision_error_mean_mm", label="goal from the camera: error "
+                   "(mean, horizontal)", unit="mm"),
+            Metric(key="goal_vision_error_max_mm", label="goal from the camera: error (max)",
+                   unit="mm"),
             Metric(key="path_ratio_mean", label="path ratio (mean)"),
             Metric(key="path_ratio_max", label="path ratio (max)"),
             Metric(key="path_m_mean", label="hand path start to grasp (mean)", unit="m"),

@@ -5,13 +5,16 @@ One Diagram::
       station ─hand.rgba→ GreyCamera → SeededImageNoise ─grey_image→ ObstacleDetector
          ↑  └───────────── rx90.state ──────────────┬─────────────────────┘ obstacles
          │                                           ↓                         ↓
-         │   task_goal (ConstantVectorSource) ─goal→ RBFNavigator ←────────────┘
+         │   task_goal (GoalEstimator ← obstacles) ─goal→ RBFNavigator ←────────┘
          ├── rx90.position ← RBFInverseKinematics ← hand_position ─┘ │
          └── gripper.position ←──────────────────────────────────────┘
       station ─query_object→ ClearanceMonitor   (measuring only)
 
-The goal's position is the task input (the report assumes the goal is known; the
-``task_goal`` source is where a goal seen by the camera would plug in). The obstacles are
+The goal comes from the camera (``goal.source: camera``, default): the task names the
+object (the one nearest ``goal.hint``) and :class:`GoalEstimator` finds its axis in the
+reconstructed points (Fig. 26), refined with every sensing pair; with ``goal.source:
+given`` a ConstantVectorSource feeds the true position (the report assumes the goal is
+known). The obstacles are
 *not* given: the detector reconstructs them from the eye-in-hand images (SUSAN corners on
 the printed labels, flow while the hand backs off 50 mm, HME). Ground truth (object poses,
 signed distances) is read only to measure.
@@ -49,6 +52,7 @@ from kiel_drake.planning.force_field import ForceField, Navigator
 from kiel_drake.robot.station import build_station, station_plant
 from kiel_drake.robot.tool_point import tcp_position
 from kiel_drake.systems.navigation import (
+    GoalEstimator,
     ObstacleDetector,
     RBFInverseKinematics,
     RBFNavigator,
@@ -106,7 +110,18 @@ class FridgeLoop:
             floor_below_goal=FLOOR_BELOW_GOAL, past_pre_goal=PAST_PRE_GOAL,
             approach_step=nav.approach_step, lift_step=nav.lift_step, lift=nav.lift,
             grip_opening=nav.grip_opening, goal_radius=nav.goal_radius, **extra))
-        self._goal = builder.AddNamedSystem("task_goal", ConstantVectorSource(np.zeros(3)))
+        g = scenario.goal
+        self._from_camera = g.source == "camera"
+        if self._from_camera:
+            kind = scenario.kind(g.kind)
+            top = scenario.shelf.top
+            self._goal = builder.AddNamedSystem("task_goal", GoalEstimator(
+                np.array(g.hint, dtype=float), kind.radius if kind.shape == "cylinder" else
+                0.5 * min(kind.size), top + g.grasp_height,
+                (top + kind.label[0] - 0.01, top + kind.label[1] + 0.01)))
+        else:
+            self._goal = builder.AddNamedSystem("task_goal",
+                                                ConstantVectorSource(np.zeros(3)))
         ik_system = builder.AddNamedSystem("ik", RBFInverseKinematics(knowledge.ik))
         # Collision = any negative signed distance at any simulation step: the monitor reads
         # the scene graph at every step of the discrete plant.
@@ -121,7 +136,10 @@ class FridgeLoop:
                             system.GetInputPort("rx90.state"))
         builder.Connect(self._detector.GetOutputPort("obstacles"),
                         self._navigator.GetInputPort("obstacles"))
-        builder.Connect(self._goal.get_output_port(), self._navigator.GetInputPort("goal"))
+        if self._from_camera:
+            builder.Connect(self._detector.GetOutputPort("obstacles"),
+                            self._goal.GetInputPort("obstacles"))
+        builder.Connect(self._goal.GetOutputPort("goal"), self._navigator.GetInputPort("goal"))
         builder.Connect(self._navigator.GetOutputPort("hand_position"),
                         ik_system.get_input_port())
         builder.Connect(ik_system.get_output_port(), station.GetInputPort("rx90.position"))
@@ -175,8 +193,9 @@ class FridgeLoop:
                 body.SetMass(pc, float(self.scenario.goal.mass))
         plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"),
                            ik.analytic_ik(np.asarray(arrangement.start, dtype=float)))
-        goal = scene.goal_position(self.scenario, arrangement)
-        self._goal.get_mutable_source_value(self._sub(self._goal)).set_value(goal)
+        if not self._from_camera:  # the report's known goal (ground truth as the task input)
+            goal = scene.goal_position(self.scenario, arrangement)
+            self._goal.get_mutable_source_value(self._sub(self._goal)).set_value(goal)
         self._noise.set_seed(self._sub(self._noise), int(seed))
         self._navigator.set_random_seed(self._sub(self._navigator), int(seed))
         self._simulator.Initialize()
@@ -272,7 +291,10 @@ class FridgeLoop:
             phase=status.phase, message=status.message,
             sim_time=float(self._simulator.get_context().get_time()), wall_time=wall,
             reset_time=reset_time, final_poses=tuple(poses), path=path, observation=obs,
-            field=field)
+            field=field,
+            goal_vision_error_mm=1000.0 * float(np.hypot(*(np.asarray(status.goal)[:2]
+                                                           - goal[:2]))),
+            goal_source=scenario.goal.source)
 
 
 def run_episode(scenario: FridgeScenario, knowledge: FridgeKnowledge,

@@ -146,6 +146,11 @@ class FridgeResult:
     path: np.ndarray
     observation: ObstacleObservation
     field: ForceField
+    #: Horizontal distance (mm) of the goal the loop used (from the camera, or given) at the
+    #: end from the true goal axis: the goal error from vision alone.
+    goal_vision_error_mm: float = float("nan")
+    #: Where the goal came from ("camera" or "given").
+    goal_source: str = "given"
 
     @property
     def path_ratio(self) -> float:

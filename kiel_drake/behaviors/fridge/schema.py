@@ -95,6 +95,14 @@ class Goal:
     #: Height of the tool centre point above the shelf at the grasp (m): the finger plates
     #: reach 50 mm below it, so 0.075 leaves their bottoms 25 mm above the shelf.
     grasp_height: float = 0.075
+    #: Where the loop's goal comes from: ``camera`` — the task names the object (the one of
+    #: kind ``kind`` standing nearest ``hint``) and its position comes from the reconstructed
+    #: points (Fig. 26), refined with every sensing pair; ``given`` — ``position`` itself
+    #: (the report's assumption of a known goal).
+    source: str = "camera"
+    #: The rough place (x, y) on the shelf the task names ("the can in the middle, about
+    #: 86 cm in"), m; not the goal's position.
+    hint: list[float] = field(default_factory=lambda: [0.86, 0.0])
 
 
 @dataclass
@@ -288,6 +296,11 @@ class FridgeScenario:
             raise ScenarioError(f"{where}: field 'parking': expected [x, y, z], got "
                                 f"{self.parking}")
         g = self.goal
+        if g.source not in ("camera", "given"):
+            raise ScenarioError(f"{where}: field 'goal.source': 'camera' or 'given', got "
+                                f"'{g.source}'")
+        if len(g.hint) != 2:
+            raise ScenarioError(f"{where}: field 'goal.hint': expected [x, y], got {g.hint}")
         if not 0.01 <= g.mass <= 1.0:
             raise ScenarioError(f"{where}: field 'goal.mass': must lie in [0.01, 1] kg (the "
                                 f"grip holds by friction), got {g.mass}")

@@ -1,0 +1,98 @@
+"""The goal object's position from the reconstructed points (report §4.3, Fig. 26).
+
+Fig. 26 reconstructs the detected points of the goal object G next to those of the obstacles
+H1 and H2. Here the task names *which* object to fetch — the object standing nearest a
+rough place on the shelf (``hint``, e.g. "the can in the middle, about 86 cm in") and its
+radius (a can of 30 mm) — and its position comes from the points alone:
+
+1. the points within the object's height band are grouped into objects (single linkage of
+   their horizontal positions, ``cluster_distance``; SciPy);
+2. the group nearest the hint (its horizontal median) is the goal's;
+3. its axis is the centre of the circle of the known radius fitted to the group's points
+   (SciPy ``least_squares``, robust soft-L1 loss), started ``radius`` behind the median
+   along the viewing direction (the points lie on the side facing the camera).
+
+Calling it again with more points (the hand nearer, more sensing pairs) refines it.
+Hand-written glue around SciPy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.optimize import least_squares
+
+__all__ = ["GoalEstimate", "estimate_goal"]
+
+
+@dataclass(frozen=True)
+class GoalEstimate:
+    """The goal's axis (x, y) from the points, how many points it rests on, and whether the
+    group was found (``found`` False: the hint is returned)."""
+
+    xy: np.ndarray
+    n_points: int
+    found: bool
+    spread: float = float("nan")
+
+
+def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
+                  viewpoint: np.ndarray | None = None, z_band: tuple[float, float] | None = None,
+                  cluster_distance: float = 0.04, max_hint_distance: float = 0.12,
+                  min_points: int = 4) -> GoalEstimate:
+    """Axis of the object nearest ``hint`` (x, y) from the world ``points`` (k, 3).
+
+    Parameters
+    ----------
+    points : array (k, 3)
+        Reconstructed points (world frame).
+    hint : array (2,)
+        The rough place the task names.
+    radius : float
+        The object's radius (m).
+    viewpoint : array (3,), optional
+        Where the camera saw the points from (default: 0.3 m in front of the hint along −x).
+    z_band : (low, high), optional
+        Only points with z inside (the object's label band).
+    cluster_distance, max_hint_distance, min_points
+        Grouping distance; a group further than this from the hint, or with fewer points,
+        is not the goal's.
+    """
+    hint = np.asarray(hint, dtype=float).reshape(2)
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if z_band is not None:
+        pts = pts[(pts[:, 2] >= z_band[0]) & (pts[:, 2] <= z_band[1])]
+    if pts.shape[0] < min_points:
+        return GoalEstimate(hint.copy(), 0, False)
+    xy = pts[:, :2]
+    labels = (fcluster(linkage(xy, "single"), cluster_distance, "distance")
+              if xy.shape[0] > 1 else np.ones(1, dtype=int))
+    best, best_d = None, np.inf
+    for c in np.unique(labels):
+        m = labels == c
+        if m.sum() < min_points:
+            continue
+        d = float(np.linalg.norm(np.median(xy[m], axis=0) - hint))
+        if d < best_d:
+            best, best_d = m, d
+    if best is None or best_d > max_hint_distance + radius:
+        return GoalEstimate(hint.copy(), 0, False)
+    group = xy[best]
+    med = np.median(group, axis=0)
+    eye = (np.asarray(viewpoint, dtype=float)[:2] if viewpoint is not None
+           else hint - [0.3, 0.0])
+    view = med - eye
+    view = view / max(float(np.linalg.norm(view)), 1e-9)
+    c0 = med + radius * view
+
+    def residual(c: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(group - c, axis=1) - radius
+
+    fit = least_squares(residual, c0, loss="soft_l1", f_scale=0.005)
+    centre = fit.x
+    if not np.all(np.isfinite(centre)) or np.linalg.norm(centre - c0) > 2.0 * radius:
+        centre = c0  # a degenerate fit (points on a line): keep the start
+    spread = float(np.median(np.abs(residual(centre))))
+    return GoalEstimate(centre, int(best.sum()), True, spread)
