@@ -41,7 +41,7 @@ class GoalEstimate:
 def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
                   viewpoint: np.ndarray | None = None, z_band: tuple[float, float] | None = None,
                   cluster_distance: float = 0.04, max_hint_distance: float = 0.12,
-                  min_points: int = 4) -> GoalEstimate:
+                  min_points: int = 6) -> GoalEstimate:
     """Axis of the object nearest ``hint`` (x, y) from the world ``points`` (k, 3).
 
     Parameters
@@ -90,9 +90,10 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     def residual(c: np.ndarray) -> np.ndarray:
         return np.linalg.norm(group - c, axis=1) - radius
 
-    fit = least_squares(residual, c0, loss="soft_l1", f_scale=0.005)
-    centre = fit.x
-    if not np.all(np.isfinite(centre)) or np.linalg.norm(centre - c0) > 2.0 * radius:
-        centre = c0  # a degenerate fit (points on a line): keep the start
+    # The axis stays within one radius of the start (a few points on one face cannot move
+    # it further: a degenerate fit keeps near the start).
+    fit = least_squares(residual, c0, loss="soft_l1", f_scale=0.005,
+                        bounds=(c0 - radius, c0 + radius))
+    centre = fit.x if np.all(np.isfinite(fit.x)) else c0
     spread = float(np.median(np.abs(residual(centre))))
     return GoalEstimate(centre, int(best.sum()), True, spread)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from kiel_drake.behaviors import fridge
-from kiel_drake.behaviors.fridge import calibration, ik
+from kiel_drake.behaviors.fridge import calibration, ik, scene
 from kiel_drake.behaviors.fridge.figures import FIGURE_FILES
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
@@ -119,3 +119,25 @@ def _fake_result(scenario):
         sim_time=3.0, wall_time=9.0, reset_time=0.5, final_poses=(),
         path=np.zeros((1, 3)), observation=ObstacleObservation(),
         field=ForceField(np.zeros(3)))
+
+
+BLOCKED = EXAMPLE.parent / "fridge_blocked_near.yaml"
+
+
+def test_closed_loop_reaches_the_goal_past_an_obstacle_on_the_way_in(knowledge):
+    """The bottle stands 1.5 cm beside the straight line from the start to the pre-goal
+    (examples/fridge_blocked_near.yaml, the scene of issue #14 where the report's field
+    collided): the loop — obstacles and goal from the camera only — reaches the goal within
+    1 cm without touching anything, passing no nearer than 10 mm (signed distances every
+    plant step). Small camera; the lift is cut short (the grasp is what is asserted)."""
+    scenario = fridge.load_fridge_scenario(BLOCKED, [
+        "camera_supersample=1", "navigation.max_time=22.0", "navigation.lift_step=0.003"])
+    arrangement = fridge.scenario_arrangement(scenario)
+    offsets = np.abs(scene.line_offsets(scenario, arrangement))
+    assert offsets.min() < 0.03  # an obstacle within 3 cm of the start-goal line
+    result = fridge.FridgeLoop(scenario, knowledge).run(arrangement, seed=0)
+    assert result.goal_source == "camera"
+    assert result.reached, result.reason
+    assert result.min_clearance_mm > 10.0, result.reason
+    assert result.phase in ("grasp", "lift", "done")
+    assert result.goal_vision_error_mm < 10.0

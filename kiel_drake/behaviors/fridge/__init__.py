@@ -60,6 +60,7 @@ from kiel_drake.behaviors.fridge.entry import BEHAVIOUR, FridgeTrials, run, summ
 from kiel_drake.behaviors.fridge.episode import FridgeLoop, run_episode
 from kiel_drake.behaviors.fridge.figures import (
     corners_figure,
+    exploration_figure,
     force_field_figure,
     hand_path_figure,
     reconstruction_figure,
@@ -117,6 +118,7 @@ __all__ = [
     "check_arrangement",
     "check_network_file",
     "corners_figure",
+    "exploration_figure",
     "force_field_figure",
     "hand_path_figure",
     "load_fridge_scenario",

@@ -19,14 +19,14 @@ from kiel_drake.behaviors.fridge import scene
 from kiel_drake.behaviors.fridge.measurement import FridgeResult
 from kiel_drake.behaviors.fridge.schema import FridgeScenario
 from kiel_drake.io import write_figure
-from kiel_drake.planning.force_field import navigate
+from kiel_drake.planning.force_field import ForceField, explore, navigate
 
 __all__ = ["corners_figure", "reconstruction_figure", "force_field_figure", "hand_path_figure",
-           "write_figures", "FIGURE_FILES"]
+           "exploration_figure", "write_figures", "FIGURE_FILES"]
 
 #: File names of the figures, in page order.
 FIGURE_FILES = ("fridge_corners.png", "fridge_reconstruction_xz.png", "fridge_force_field.png",
-                "fridge_hand_path.png")
+                "fridge_exploration.png", "fridge_hand_path.png")
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
             "tab:pink", "tab:olive", "tab:cyan")
 
@@ -128,6 +128,63 @@ def force_field_figure(scenario: FridgeScenario, result: FridgeResult,
     return fig
 
 
+def exploration_figure(scenario: FridgeScenario, result: FridgeResult,
+                       starts: Sequence[np.ndarray] = ()) -> Figure:
+    """Fig. 29 and the global exploration of §4.5: the attractor field of the goal (left), the
+    repeller fields of the obstacle points seen (middle), their sum after navigating again
+    from several starts (right: "the navigation is repeated for different starting
+    positions and thus an overall force vector field is constructed"), with those paths."""
+    ff = result.field
+    goal = scene.goal_position(scenario, result.arrangement)
+    start = np.asarray(result.arrangement.start, dtype=float)
+    if not len(starts):
+        starts = [[start[0], y, start[2]] for y in np.linspace(-0.2, 0.2, 7)]
+    starts = np.array([np.clip(s, ff.goal - [0.3, 0.21, 0.1], ff.goal + [0.0, 0.21, 0.1])
+                       for s in np.asarray(starts, dtype=float)])
+    runs = explore(ff, starts, step_length=0.01, max_steps=300, seed=1,
+                   choose_sides=ff.circulation > 0)
+    overall = runs.field
+    xlim = (min(float(starts[:, 0].min()), start[0]) - 0.04, goal[0] + 0.1)
+    ylim = (-0.25, 0.25)
+    attractor = ForceField(ff.goal, alpha=ff.alpha, clearance=ff.clearance,
+                           inaccuracy=ff.inaccuracy)
+    P, Va = attractor.sample_grid(xlim, ylim, n=(22, 24), fixed=goal)
+    _, Vo = overall.sample_grid(xlim, ylim, n=(22, 24), fixed=goal)
+    Vr = Vo - Va
+    fig = Figure(figsize=(13.5, 5))
+    titles = ("attractor field of the goal (eq. 14)",
+              f"repeller fields of {len(ff.repellers)} points (eq. 16)",
+              f"sum after {len(starts)} navigations ({len(overall.virtual_repellers)} "
+              "virtual)")
+    objects = _objects(scenario, result)
+    for k, (V, title) in enumerate(zip((Va, Vr, Vo), titles, strict=True)):
+        ax = fig.add_subplot(1, 3, k + 1)
+        mag = np.linalg.norm(V, axis=2, keepdims=True)
+        V = V * np.minimum(mag, 2.0 * ff.alpha) / np.maximum(mag, 1e-12)
+        ax.quiver(P[..., 1], P[..., 0], V[..., 1], V[..., 0], scale=50, width=0.003)
+        for _, outline in objects:
+            ax.add_patch(Polygon(outline[:, ::-1], closed=True, fill=False, ls="--",
+                                 ec="0.5"))
+        ax.scatter([ff.goal[1]], [ff.goal[0]], marker="+", s=80, c="b")
+        if k == 2:
+            for j, run in enumerate(runs.runs):
+                ax.plot(run.path[:, 1], run.path[:, 0], "-", lw=1.5,
+                        c="g" if run.reached else "r",
+                        label=("reached" if run.reached else "not reached") if j in (
+                            0, len(runs.runs) - 1) else None)
+            ax.scatter(starts[:, 1], starts[:, 0], c="k", s=12, label="starts")
+            ax.legend(fontsize=7, loc="lower left")
+        ax.set_xlim(ylim[1], ylim[0])
+        ax.set_ylim(*xlim)
+        ax.set_xlabel("world y (m)")
+        if k == 0:
+            ax.set_ylabel("world x (m)")
+        ax.set_title(title, fontsize=9)
+    fig.suptitle("Fig. 29: attractor, repellers, their sum; global exploration (§4.5)")
+    fig.tight_layout()
+    return fig
+
+
 def hand_path_figure(scenario: FridgeScenario, result: FridgeResult) -> Figure:
     """The commanded hand path seen from the side (x, z), with the shelf and the goal."""
     goal = scene.goal_position(scenario, result.arrangement)
@@ -147,9 +204,10 @@ def hand_path_figure(scenario: FridgeScenario, result: FridgeResult) -> Figure:
 
 def write_figures(out: Path, scenario: FridgeScenario, result: FridgeResult,
                   starts: Sequence[np.ndarray] = ()) -> list[Path]:
-    """Write the four figures under ``out`` (Fig. 25 only when a pair was sensed)."""
+    """Write the figures under ``out`` (Fig. 25 only when a pair was sensed)."""
     out = Path(out)
     figures = [corners_figure(result), reconstruction_figure(scenario, result),
-               force_field_figure(scenario, result, starts), hand_path_figure(scenario, result)]
+               force_field_figure(scenario, result, starts),
+               exploration_figure(scenario, result), hand_path_figure(scenario, result)]
     return [write_figure(out / name, fig, dpi=90)
             for name, fig in zip(FIGURE_FILES, figures, strict=True) if fig is not None]
