@@ -8,6 +8,7 @@ context after ``SetDefaultContext``: the outputs must be identical (all state in
 import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
@@ -203,6 +204,46 @@ def test_navigator_pre_goal_then_straight_approach(ik):
     assert np.allclose(status.target, goal + [0.0, 0.0, 0.02])  # lifted
     field = navigator.GetOutputPort("force_field").Eval(navigator.GetMyContextFromRoot(context))
     assert np.allclose(field.goal, goal - [0.10, 0.0, 0.0])  # the field's goal: the pre-goal
+
+
+def test_navigator_guard_stops_with_a_message_instead_of_pushing_on(ik):
+    """A wall across the way and no room (the report's field, no circulation): with the guard
+    the hand never steps nearer than guard_distance to a seen point, and ends stopped with
+    a message why (never in the grasp)."""
+    goal, start = np.array([0.82, 0.0, 0.40]), np.array([0.58, 0.0, 0.40])
+    wide = np.array([[0.70, y, z] for y in np.linspace(-0.24, 0.24, 25)
+                     for z in np.linspace(0.32, 0.52, 6)])
+    diagram, navigator, arm, obs = _navigation_diagram(
+        ik, goal, ObstacleObservation(points=wide, n_pairs=0), max_sensing=0,
+        guard_distance=0.05, max_holds=15, max_path=0.25, arrive_tolerance=0.01)
+    status, field, _ = _run(diagram, navigator, arm, obs, start, 25.0)
+    assert status.phase == "stopped" and "stopped:" in status.message
+    path = np.array(status.path)
+    assert np.min(np.linalg.norm(path[:, None, :] - wide[None], axis=2)) >= 0.05 - 1e-6
+    assert status.opening == 0.08  # never closed the gripper
+
+
+def test_goal_estimator_finds_the_goal_in_the_points_and_refines_it():
+    from kiel_drake.systems.navigation import GoalEstimator
+
+    rng = np.random.default_rng(1)
+    centre = np.array([0.86, 0.02])
+    eye = np.array([0.56, 0.0, 0.44])
+    a = np.pi + rng.uniform(-1.0, 1.0, 30)
+    ring = np.column_stack([centre + 0.03 * np.column_stack([np.cos(a), np.sin(a)])
+                            + rng.normal(0, 0.003, (30, 2)), np.full(30, 0.36)])
+    system = GoalEstimator(np.array([0.86, 0.0]), 0.03, 0.375, (0.32, 0.40))
+    context = system.CreateDefaultContext()
+    X = RigidTransform(eye)
+    system.get_input_port().FixValue(context, ObstacleObservation(
+        points=ring[:3], n_pairs=1, key_pose=X))
+    assert np.allclose(system.get_output_port().Eval(context), [0.86, 0.0, 0.375])  # hint
+    system.get_input_port().FixValue(context, ObstacleObservation(
+        points=ring, n_pairs=2, key_pose=X))
+    goal = system.get_output_port().Eval(context)
+    assert np.linalg.norm(goal[:2] - centre) < 0.006 and goal[2] == 0.375
+    system.set_hint(context, [0.5, 0.3])  # the hint is a parameter: nothing there now
+    assert np.allclose(system.get_output_port().Eval(context), [0.5, 0.3, 0.375])
 
 
 def test_navigator_rejects_bad_arguments():
