@@ -755,6 +755,10 @@ class Navigator:
         not chosen.
     cluster_distance : float
         Obstacle points closer than this (horizontally, single linkage) form one obstacle.
+    goal_zone : float
+        No virtual repeller is placed within this distance of the goal (m): a hand slowed
+        down just before the goal is not at a local minimum, and a repeller there would push
+        it off the goal for good (0: the report's rule everywhere).
     """
 
     def __init__(
@@ -772,6 +776,7 @@ class Navigator:
         choose_sides: bool = False,
         room: tuple[np.ndarray, np.ndarray] | None = None,
         cluster_distance: float = 0.05,
+        goal_zone: float = 0.0,
     ) -> None:
         if not isinstance(field, ForceField):
             raise TypeError(f"field must be a ForceField, got {type(field).__name__}")
@@ -797,6 +802,7 @@ class Navigator:
         self.room = None if room is None else (np.asarray(room[0], float).copy(),
                                                np.asarray(room[1], float).copy())
         self.cluster_distance = _positive("cluster_distance", cluster_distance)
+        self.goal_zone = _positive("goal_zone", goal_zone, allow_zero=True)
         self._rng = np.random.default_rng(seed)
         self._recent: list[np.ndarray] = []
         self.reached = False
@@ -901,6 +907,9 @@ class Navigator:
             net = np.linalg.norm(self._recent[-1] - self._recent[0])
             if net < self.stall_fraction * self.stall_window * self.step_length:
                 stuck = True
+        if stuck and self.goal_zone > 0 and np.linalg.norm(G - P) < self.goal_zone:
+            stuck = False
+            self._recent.clear()
         if stuck:
             # The null point: the hand itself, or the middle of its recent oscillation.
             centre = np.mean(self._recent[-max(1, self.stall_window // 2) :], axis=0)

@@ -342,6 +342,7 @@ class RBFNavigator(LeafSystem):
         max_holds: int = 40,
         max_path: float = 0.0,
         arrive_tolerance: float = 0.0,
+        final_zone: float = 0.0,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -379,6 +380,9 @@ class RBFNavigator(LeafSystem):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         self._guard, self._max_holds = float(guard_distance), int(max_holds)
         self._max_path, self._arrive = float(max_path), float(arrive_tolerance)
+        if not (np.isfinite(final_zone) and final_zone >= 0):
+            raise ValueError(f"final_zone must be a finite number >= 0, got {final_zone!r}")
+        self._final_zone = float(final_zone)
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -501,7 +505,16 @@ class RBFNavigator(LeafSystem):
                 new = replace(new, phase="navigate", travelled=0.0)
         elif phase == "navigate":
             seen = self._observe(nav, obs, s.seen, goal)
-            nxt = self._clip(nav.advance(s.target), goal)
+            pre = self.pre_goal(goal)
+            straight = self._ramp(s.target, pre)
+            if (self._final_zone > 0 and np.linalg.norm(s.target - pre) < self._final_zone
+                    and not self._too_close(nav, s.target, straight)):
+                # Repair: the last centimetres to the pre-goal in a straight line when that
+                # keeps the guard distance (the field's balance near the goal slows it).
+                nxt = self._clip(straight, goal)
+                nav.reached = bool(np.linalg.norm(nxt - pre) <= nav.goal_tolerance)
+            else:
+                nxt = self._clip(nav.advance(s.target), goal)
             holds, message = 0, s.message
             if self._guard > 0 and not nav.reached and self._too_close(nav, s.target, nxt):
                 # Guard (repair): never step closer to a seen obstacle point than

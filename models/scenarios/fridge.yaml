@@ -101,6 +101,7 @@ navigation:
   max_holds: 40
   max_path: 1.2
   arrive_tolerance: 0.012
+  final_zone: 0.04
   sense_every: 0.08
   max_sensing: 3
 

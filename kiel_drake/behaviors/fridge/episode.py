@@ -100,9 +100,11 @@ class FridgeLoop:
                            planar=repairs)
         navigator = Navigator(field, step_length=nav.step_length,
                               goal_tolerance=nav.goal_tolerance, choose_sides=repairs,
-                              room=room, merge_distance=nav.merge_distance if repairs else None)
+                              room=room, merge_distance=nav.merge_distance if repairs else None,
+                              goal_zone=nav.final_zone if repairs else 0.0)
         extra = dict(guard_distance=nav.guard_distance, max_holds=int(nav.max_holds),
                      max_path=nav.max_path, arrive_tolerance=nav.arrive_tolerance,
+                     final_zone=nav.final_zone,
                      sense_every=nav.sense_every, max_sensing=int(nav.max_sensing)
                      ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
@@ -232,11 +234,16 @@ class FridgeLoop:
             if status.phase in ("done", "stopped"):
                 break
         wall = time.perf_counter() - t_wall
+        status = status_port.Eval(nav_context)
+        timeout = "" if status.phase in ("done", "stopped") else (
+            f"stopped: time limit {nav.max_time:.0f} s (simulated) in phase {status.phase}"
+            if t >= nav.max_time - 1e-9 else f"stopped: wall-time limit {nav.max_wall:.0f} s "
+            f"in phase {status.phase}")
         return self._measure(arrangement, placed, goal_model, z0, tcp_at_arrival, seed, wall,
-                             reset_time)
+                             reset_time, timeout)
 
     def _measure(self, arrangement, placed, goal_model, z0, tcp_at_arrival, seed, wall,
-                 reset_time) -> FridgeResult:
+                 reset_time, timeout: str = "") -> FridgeResult:
         """FOR MEASURING ONLY: ground truth after the episode."""
         scenario = self.scenario
         status = self._navigator.GetOutputPort("status").Eval(self._sub(self._navigator))
@@ -288,7 +295,7 @@ class FridgeLoop:
             occupied_conflict=occupied_space_check(
                 self.knowledge.ik, goal, not_goal(obs.points, goal,
                                                   scenario.navigation.goal_radius)),
-            phase=status.phase, message=status.message,
+            phase=status.phase, message=status.message + timeout,
             sim_time=float(self._simulator.get_context().get_time()), wall_time=wall,
             reset_time=reset_time, final_poses=tuple(poses), path=path, observation=obs,
             field=field,

@@ -180,6 +180,9 @@ class Navigation:
     max_path: float = 1.2
     #: The grasp phase begins only with the measured hand this near the pre-goal (m).
     arrive_tolerance: float = 0.012
+    #: Within this distance of the pre-goal (m) no virtual repellers are placed, and the hand
+    #: goes straight to it when that keeps ``guard_distance`` from the points seen.
+    final_zone: float = 0.04
     #: Sensing moves: before the first step and after every ``sense_every`` m of path, at most
     #: ``max_sensing`` in all (while the goal is further than 0.16 m).
     sense_every: float = 0.08
@@ -275,7 +278,7 @@ class FridgeScenario:
                                     f"{getattr(n, name)}")
         for name in ("inaccuracy", "goal_radius", "max_wall", "noise_std", "circulation",
                      "hand_length", "hand_clearance", "merge_distance", "guard_distance",
-                     "max_holds", "max_path",
+                     "max_holds", "max_path", "final_zone",
                      "arrive_tolerance", "sense_every", "max_sensing"):
             if getattr(n, name) < 0:
                 raise ScenarioError(f"{where}: field 'navigation.{name}': must be >= 0, got "
