@@ -26,6 +26,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
+from scipy.spatial import cKDTree
 
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
@@ -343,6 +344,8 @@ class RBFNavigator(LeafSystem):
         max_path: float = 0.0,
         arrive_tolerance: float = 0.0,
         final_zone: float = 0.0,
+        min_support: int = 0,
+        support_radius: float = 0.03,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -383,6 +386,7 @@ class RBFNavigator(LeafSystem):
         if not (np.isfinite(final_zone) and final_zone >= 0):
             raise ValueError(f"final_zone must be a finite number >= 0, got {final_zone!r}")
         self._final_zone = float(final_zone)
+        self._min_support, self._support_radius = int(min_support), float(support_radius)
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -443,8 +447,16 @@ class RBFNavigator(LeafSystem):
         if obs.points.shape[0] <= seen:
             return seen
         pts = obs.points[seen:]
-        far = np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) > self._goal_radius
-        nav.observe(pts[far])
+        keep = np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) > self._goal_radius
+        if self._min_support > 0 and keep.any():
+            # Repair: a lone point (fewer than min_support others within support_radius among
+            # all points seen) is a reconstruction outlier, not an obstacle.
+            tree = cKDTree(obs.points)
+            counts = np.array([len(n) - 1 for n in tree.query_ball_point(
+                pts[keep], self._support_radius)])
+            idx = np.flatnonzero(keep)
+            keep[idx[counts < self._min_support]] = False
+        nav.observe(pts[keep], at=None)
         return int(obs.points.shape[0])
 
     def _too_close(self, nav: Navigator, here: np.ndarray, there: np.ndarray) -> bool:

@@ -102,6 +102,8 @@ navigation:
   max_path: 1.2
   arrive_tolerance: 0.012
   final_zone: 0.04
+  min_support: 2
+  support_radius: 0.03
   sense_every: 0.08
   max_sensing: 3
 

@@ -48,6 +48,11 @@ repellers at null vectors — and adds what the report's text leaves open:
   (:func:`~kiel_drake.planning.force_field.choose_senses`).
 * *Merged points* (``merge_distance``): points within 2 cm of a repeller add none; the sum
   of dozens of repellers on one object would push far beyond σ's clearance.
+* *Outliers are not obstacles*: a point with fewer than ``min_support`` others within
+  ``support_radius`` among all points seen adds no repeller (the reconstruction scatters
+  lone points; one 3.5 cm from the pre-goal kept the hand from it).
+* *The last centimetres*: within ``final_zone`` of the pre-goal no virtual repellers, and a
+  straight step to it when the guard allows.
 * *Sensing before the first move* and after every ``sense_every`` m (``max_sensing``).
 * *Grasp only at the pre-goal*: the approach begins only with the measured hand within
   ``arrive_tolerance`` of the pre-goal.

@@ -27,7 +27,8 @@ from kiel_drake.behaviors.fridge.scene import load_fridge_scenario
 from kiel_drake.behaviors.fridge.schema import FridgeScenario
 
 __all__ = ["BEHAVIOUR", "run", "bench", "FridgeTrials", "trial_row", "summarise",
-           "prepare_knowledge", "make_runner"]
+           "prepare_knowledge", "make_runner", "comparison_rows", "navigation_step_rows",
+           "feasible_arrangement", "with_layouts", "FEASIBILITY_PADDING"]
 
 #: Offsets (m) along y of the extra starts of the Fig. 29 paths, beside the run's start.
 FIGURE_START_OFFSETS = (-0.15, -0.08, 0.08, 0.15)
@@ -278,6 +279,43 @@ def navigation_step_rows(scenario: FridgeScenario, mixture, seed: int = 0,
                      "p95_ms": float(np.percentile(t, 95)), "target_ms": 2.0,
                      "ok": bool(np.median(t) <= 2.0)})
     return rows
+
+
+def comparison_rows(runs: dict[tuple[str, str], list[dict[str, Any]]]
+                    ) -> list[dict[str, Any]]:
+    """One table of planners on the same layouts (issue #14): ``runs`` maps (planner,
+    layouts) to the trial rows of an evaluation; the full-knowledge baseline (OMPL
+    RRT-Connect on the true geometry, shortened) is read from the ``rrt_*`` columns of the
+    same rows (one plan per trial's scene)."""
+    out: list[dict[str, Any]] = []
+
+    def finite(values) -> np.ndarray:
+        v = np.array([float(x) for x in values], dtype=float)
+        return v[np.isfinite(v)]
+
+    rrt_done: set[str] = set()
+    for (planner, layouts), rows in runs.items():
+        if not rows:
+            continue
+        reached = [r for r in rows if str(r.get("reached")) == "True"]
+        clear = finite(r.get("min_clearance_mm", "nan") for r in rows)
+        length = finite(r.get("path_m", "nan") for r in reached)
+        out.append({"planner": planner, "layouts": layouts, "trials": len(rows),
+                    "reached": len(reached),
+                    "collisions": sum(str(r.get("collided")) == "True" for r in rows),
+                    "stopped_msg": sum("stopped" in str(r.get("message", "")) for r in rows),
+                    "path_m_mean": float(length.mean()) if length.size else float("nan"),
+                    "min_clearance_mm": float(clear.min()) if clear.size else float("nan")})
+        if layouts not in rrt_done and all("rrt_length" in r for r in rows):
+            rrt_done.add(layouts)
+            rl = finite(r["rrt_length"] for r in rows)
+            rc = finite(r.get("rrt_clearance_mm", "nan") for r in rows)
+            out.append({"planner": "RRT-Connect (OMPL, true geometry)", "layouts": layouts,
+                        "trials": len(rows), "reached": int(rl.size), "collisions": 0,
+                        "stopped_msg": 0,
+                        "path_m_mean": float(rl.mean()) if rl.size else float("nan"),
+                        "min_clearance_mm": float(rc.min()) if rc.size else float("nan")})
+    return out
 
 
 def bench(*, seed: int = 0, trials: int = 1, log=print) -> list[dict[str, Any]]:

@@ -104,7 +104,8 @@ class FridgeLoop:
                               goal_zone=nav.final_zone if repairs else 0.0)
         extra = dict(guard_distance=nav.guard_distance, max_holds=int(nav.max_holds),
                      max_path=nav.max_path, arrive_tolerance=nav.arrive_tolerance,
-                     final_zone=nav.final_zone,
+                     final_zone=nav.final_zone, min_support=int(nav.min_support),
+                     support_radius=nav.support_radius,
                      sense_every=nav.sense_every, max_sensing=int(nav.max_sensing)
                      ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(

@@ -183,6 +183,10 @@ class Navigation:
     #: Within this distance of the pre-goal (m) no virtual repellers are placed, and the hand
     #: goes straight to it when that keeps ``guard_distance`` from the points seen.
     final_zone: float = 0.04
+    #: A seen point becomes a repeller only with at least ``min_support`` other points within
+    #: ``support_radius`` (m): lone points are reconstruction outliers (0: every point).
+    min_support: int = 2
+    support_radius: float = 0.03
     #: Sensing moves: before the first step and after every ``sense_every`` m of path, at most
     #: ``max_sensing`` in all (while the goal is further than 0.16 m).
     sense_every: float = 0.08
@@ -278,7 +282,8 @@ class FridgeScenario:
                                     f"{getattr(n, name)}")
         for name in ("inaccuracy", "goal_radius", "max_wall", "noise_std", "circulation",
                      "hand_length", "hand_clearance", "merge_distance", "guard_distance",
-                     "max_holds", "max_path", "final_zone",
+                     "max_holds", "max_path", "final_zone", "min_support",
+                     "support_radius",
                      "arrive_tolerance", "sense_every", "max_sensing"):
             if getattr(n, name) < 0:
                 raise ScenarioError(f"{where}: field 'navigation.{name}': must be >= 0, got "
