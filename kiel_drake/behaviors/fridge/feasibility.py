@@ -139,9 +139,14 @@ def plan_rrt_connect(geometry: TrueGeometry, *, time_limit: float = 5.0, seed: i
                      resolution: float = 0.005) -> PlannedPath:
     """OMPL RRT-Connect from the start to the pre-goal in the hand-position box, shortened,
     then the straight approach to the goal (module docstring)."""
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+    except ImportError:
+        raise ValueError("the fridge layouts' feasibility check and baseline need OMPL: "
+                         "install the 'bench' extra (python3 -m pip install "
+                         "'kiel-drake[bench]', or pip install ompl)") from None
 
     scenario, arrangement = geometry.scenario, geometry.arrangement
     start = np.asarray(arrangement.start, dtype=float)
