@@ -9,8 +9,9 @@ radius (a can of 30 mm) — and its position comes from the points alone:
    their horizontal positions, ``cluster_distance``; SciPy);
 2. the group nearest the hint (its horizontal median) is the goal's;
 3. its axis is the centre of the circle of the known radius fitted to the group's points
-   (SciPy ``least_squares``, robust soft-L1 loss), started ``radius`` behind the median
-   along the viewing direction (the points lie on the side facing the camera).
+   (SciPy ``least_squares``, robust soft-L1 loss, within one radius of the start), started
+   ``radius`` behind the median along the viewing direction (the points lie on the side
+   facing the camera; default the camera's axis, world +x).
 
 Calling it again with more points (the hand nearer, more sensing pairs) refines it.
 Hand-written glue around SciPy.
@@ -53,7 +54,8 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     radius : float
         The object's radius (m).
     viewpoint : array (3,), optional
-        Where the camera saw the points from (default: 0.3 m in front of the hint along −x).
+        Where the camera saw the points from; default: looking along world +x (the camera's
+        axis in the horizontal approach — stable however near the camera comes).
     z_band : (low, high), optional
         Only points with z inside (the object's label band).
     cluster_distance, max_hint_distance, min_points
@@ -81,9 +83,8 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
         return GoalEstimate(hint.copy(), 0, False)
     group = xy[best]
     med = np.median(group, axis=0)
-    eye = (np.asarray(viewpoint, dtype=float)[:2] if viewpoint is not None
-           else hint - [0.3, 0.0])
-    view = med - eye
+    view = (med - np.asarray(viewpoint, dtype=float)[:2] if viewpoint is not None
+            else np.array([1.0, 0.0]))
     view = view / max(float(np.linalg.norm(view)), 1e-9)
     c0 = med + radius * view
 

@@ -307,6 +307,15 @@ class RBFNavigator(LeafSystem):
     ``approach_step`` per period (slowing over the last 2 cm), then grasps. The lift is
     ramped at ``lift_step`` per period (a gentle grip tolerates no jerk).
 
+    **Repairs of issue #14** (all off by default, the report's loop): ``guard_distance`` —
+    no field step brings the hand (its segment, :meth:`ForceField.hand_distances`) nearer
+    than this to a seen point; after ``max_holds`` refused steps in a row, or ``max_path``
+    m of field path, the phase becomes ``stopped`` with a message; ``arrive_tolerance`` —
+    the approach begins only with the *measured* hand this near the pre-goal;
+    ``final_zone`` — within it the hand goes straight to the pre-goal when the guard
+    allows; ``min_support`` — a point with fewer other points within ``support_radius``
+    is an outlier and adds no repeller.
+
     **State**: the status and the navigator's
     :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
     generator, reached) are abstract state; every update builds the :class:`Navigator` from
@@ -491,6 +500,9 @@ class RBFNavigator(LeafSystem):
         obs: ObstacleObservation = self.get_input_port(0).Eval(context)
         P = np.asarray(self._hand(np.asarray(x[:6])))
         goal = self._goal_input(context)
+        if s.phase in ("approach", "arrive", "grasp", "lift", "done", "stopped") and np.all(
+                np.isfinite(s.goal)):
+            goal = s.goal.copy()  # the goal is refined up to the pre-goal, then held
         nav = self._navigator(context, goal)
         path = list(s.path)
         new = replace(s, goal=goal)
@@ -646,8 +658,7 @@ class GoalEstimator(LeafSystem):
         """The :class:`~kiel_drake.planning.goal_points.GoalEstimate` in ``context``."""
         obs: ObstacleObservation = self.get_input_port(0).Eval(context)
         hint = context.get_numeric_parameter(self._hint).get_value()
-        eye = None if obs.key_pose is None else obs.key_pose.translation()
-        return estimate_goal(obs.points, hint, self._radius, viewpoint=eye, z_band=self._band)
+        return estimate_goal(obs.points, hint, self._radius, z_band=self._band)
 
     def _calc(self, context, output: BasicVector) -> None:
         est = self.estimate(context)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from kiel_drake.behaviors import fridge
-from kiel_drake.behaviors.fridge import calibration, ik, scene
+from kiel_drake.behaviors.fridge import calibration, entry, ik, scene
 from kiel_drake.behaviors.fridge.figures import FIGURE_FILES
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
@@ -76,10 +76,14 @@ def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowl
     assert len(fridge.reconstruction_figure(scenario, first).axes[0].patches) == 4
     # A flanking layout of seed 5 (two obstacles: the carton's body parked) after it ...
     seed = 5
-    after = loop.run(fridge.random_arrangement(scenario, seed), seed=seed)
+    arrangement, _, _ = entry.feasible_arrangement(scenario, seed)
+    after = loop.run(arrangement, seed=seed)
     assert len(after.arrangement.obstacles) == 2
     # ... is the same as that trial alone, in a new loop (as an evaluation worker runs it).
     alone = fridge.FridgeTrials(scenario, knowledge).run_trial(seed)
+    assert alone["rrt_length"] > 0 and alone["layout"] == "flanking"  # the baseline's plan
+    alone = {k: v for k, v in alone.items() if k not in ("layout", "draw", "rrt_length",
+                                                         "rrt_clearance_mm", "rrt_s")}
     _equal_rows(_comparable(fridge.trial_row(scenario, after)), _comparable(alone))
     assert after.repellers > 10 and len(after.path) > 3  # field steps were taken
     # A scene the loop cannot run is refused before anything moves.

@@ -21,6 +21,8 @@ def test_goal_from_the_points_of_the_object_nearest_the_hint():
     est = estimate_goal(pts, [0.86, 0.0], 0.03, viewpoint=eye)
     assert est.found and est.n_points == 25
     assert np.linalg.norm(est.xy - goal) < 0.006  # the axis, not the visible face
+    # The camera's axis (+x) as the viewing direction: the same within a few mm.
+    assert np.linalg.norm(estimate_goal(pts, [0.86, 0.0], 0.03).xy - goal) < 0.008
     # Nothing near the hint: not found, the hint comes back.
     far = estimate_goal(pts[25:], [0.86, 0.0], 0.03, viewpoint=eye)
     assert not far.found and np.allclose(far.xy, [0.86, 0.0])

@@ -236,7 +236,7 @@ def test_goal_estimator_finds_the_goal_in_the_points_and_refines_it():
     context = system.CreateDefaultContext()
     X = RigidTransform(eye)
     system.get_input_port().FixValue(context, ObstacleObservation(
-        points=ring[:3], n_pairs=1, key_pose=X))
+        points=ring[:3], n_pairs=1, key_pose=X))  # three points: too few
     assert np.allclose(system.get_output_port().Eval(context), [0.86, 0.0, 0.375])  # hint
     system.get_input_port().FixValue(context, ObstacleObservation(
         points=ring, n_pairs=2, key_pose=X))
