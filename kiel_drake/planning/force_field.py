@@ -45,8 +45,28 @@ into a fresh one (:meth:`Navigator.state`, :meth:`Navigator.restored`). A Drake 
 that value in its Context, so a second context, a reset or a second trial starts from the
 same state as the first (:class:`~kiel_drake.systems.navigation.RBFNavigator`).
 
+**Additions of issue #14** (each off by default: the field above is the report's). The
+report's text leaves open how a repeller straight ahead is bypassed ("the manipulator will
+be pushed off and thus bypasses the obstacle"), how the non-rigid space of the arm enters
+(§4.4) and on which side an obstacle is passed; these parameters fill that in:
+
+* ``ForceField(circulation=τ)``: each repeller's push turned by 90° about the vertical, of
+  sense +1/−1 per repeller, weighted by −cos of the angle between (P − H) and the way to the
+  goal (1 straight ahead, 0 beside or behind): a null vector in front of an obstacle becomes
+  a way round it.
+* ``choose_senses`` (``Navigator(choose_sides=True)``): the sense of each obstacle (points
+  grouped by single linkage) is the side needing less deviation from the line start → goal
+  that has room (workspace, other obstacles).
+* ``ForceField(hand_length=L, hand_clearance=c)``: a second term acts on the nearest point
+  of the hand's segment behind P (its body, not only its tip).
+* ``ForceField(planar=True)``: repellers act horizontally (a point stands for the column of
+  an object on the shelf).
+* ``Navigator(goal_zone=z)``: no virtual repellers within z of the goal.
+* :func:`explore`: the report's global exploration, navigations from several starts
+  through one field that keeps the virtual repellers of each.
+
 Hand-written: the field and navigation are a few lines of numpy; ``scipy.special.lambertw``
-solves for σ.
+solves for σ, SciPy's hierarchical clustering groups the points.
 """
 
 from __future__ import annotations
