@@ -8,10 +8,9 @@ radius (a can of 30 mm) — and its position comes from the points alone:
 1. the points within the object's height band are grouped into objects (single linkage of
    their horizontal positions, ``cluster_distance``; SciPy);
 2. the group nearest the hint (its horizontal median) is the goal's;
-3. its axis is the centre of the circle of the known radius fitted to the group's points
-   (SciPy ``least_squares``, robust soft-L1 loss, within one radius of the start), started
-   ``radius`` behind the median along the viewing direction (the points lie on the side
-   facing the camera; default the camera's axis, world +x).
+3. its axis lies behind the group's median along the viewing direction (default the
+   camera's axis, world +x) by the mean depth of points spread evenly over ±60° of the
+   face towards the camera: r·sin θ/θ = 0.83 r.
 
 Calling it again with more points (the hand nearer, more sensing pairs) refines it.
 Hand-written glue around SciPy.
@@ -23,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.cluster.hierarchy import fcluster, linkage
-from scipy.optimize import least_squares
 
 __all__ = ["GoalEstimate", "estimate_goal"]
 
@@ -42,7 +40,7 @@ class GoalEstimate:
 def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
                   viewpoint: np.ndarray | None = None, z_band: tuple[float, float] | None = None,
                   cluster_distance: float = 0.04, max_hint_distance: float = 0.12,
-                  min_points: int = 6) -> GoalEstimate:
+                  min_points: int = 6, visible_half_angle_deg: float = 60.0) -> GoalEstimate:
     """Axis of the object nearest ``hint`` (x, y) from the world ``points`` (k, 3).
 
     Parameters
@@ -86,15 +84,11 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     view = (med - np.asarray(viewpoint, dtype=float)[:2] if viewpoint is not None
             else np.array([1.0, 0.0]))
     view = view / max(float(np.linalg.norm(view)), 1e-9)
-    c0 = med + radius * view
-
-    def residual(c: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(group - c, axis=1) - radius
-
-    # The axis stays within one radius of the start (a few points on one face cannot move
-    # it further: a degenerate fit keeps near the start).
-    fit = least_squares(residual, c0, loss="soft_l1", f_scale=0.005,
-                        bounds=(c0 - radius, c0 + radius))
-    centre = fit.x if np.all(np.isfinite(fit.x)) else c0
-    spread = float(np.median(np.abs(residual(centre))))
+    # Points seen evenly over ±θ of the face towards the camera lie, on average,
+    # r·sin θ / θ in front of the axis (θ = 60°: 0.83 r). A fitted circle does worse here:
+    # the reconstructed depths scatter by ±2 cm, and the fit then pulls the centre into the
+    # points (27 mm off where this is 8 mm, measured on a flanking scene).
+    theta = np.radians(visible_half_angle_deg)
+    centre = med + radius * (np.sin(theta) / theta) * view
+    spread = float(np.median(np.abs(np.linalg.norm(group - centre, axis=1) - radius)))
     return GoalEstimate(centre, int(best.sum()), True, spread)
