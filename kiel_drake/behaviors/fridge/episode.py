@@ -142,7 +142,7 @@ class FridgeLoop:
         if self._from_camera:
             builder.Connect(self._detector.GetOutputPort("obstacles"),
                             self._goal.GetInputPort("obstacles"))
-        builder.Connect(self._goal.GetOutputPort("goal"), self._navigator.GetInputPort("goal"))
+        builder.Connect(self._goal.get_output_port(0), self._navigator.GetInputPort("goal"))
         builder.Connect(self._navigator.GetOutputPort("hand_position"),
                         ik_system.get_input_port())
         builder.Connect(ik_system.get_output_port(), station.GetInputPort("rx90.position"))
