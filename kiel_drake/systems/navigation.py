@@ -26,10 +26,12 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
+from scipy.spatial import cKDTree
 
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import Navigator, NavigatorState
+from kiel_drake.planning.goal_points import estimate_goal
 from kiel_drake.vision.flow import track_points
 from kiel_drake.vision.susan import susan_corners
 
@@ -40,6 +42,7 @@ __all__ = [
     "RBFInverseKinematics",
     "NavigatorStatus",
     "RBFNavigator",
+    "GoalEstimator",
     "detect_obstacles",
 ]
 
@@ -245,7 +248,8 @@ class NavigatorStatus:
     path since the last sensing; ``pairs_seen``: detector pairs when the sensing move began;
     ``seen``: obstacle points already turned into repellers; ``path``: commanded positions
     (the measured start first); ``opening``: commanded gripper opening; ``t_phase``: when
-    the phase began; ``n_sensing``: sensing moves done; ``message``: what went wrong.
+    the phase began; ``n_sensing``: sensing moves done; ``message``: what went wrong;
+    ``holds``: field steps refused in a row by the guard; ``path_length``: field path so far.
     """
 
     phase: str = "start"
@@ -260,6 +264,8 @@ class NavigatorStatus:
     t_phase: float = 0.0
     n_sensing: int = 0
     message: str = ""
+    holds: int = 0
+    path_length: float = 0.0
 
 
 #: The approach direction: the tool axis of the horizontal approach, world +x.
@@ -301,6 +307,15 @@ class RBFNavigator(LeafSystem):
     ``approach_step`` per period (slowing over the last 2 cm), then grasps. The lift is
     ramped at ``lift_step`` per period (a gentle grip tolerates no jerk).
 
+    **Repairs of issue #14** (all off by default, the report's loop): ``guard_distance`` —
+    no field step brings the hand (its segment, :meth:`ForceField.hand_distances`) nearer
+    than this to a seen point; after ``max_holds`` refused steps in a row, or ``max_path``
+    m of field path, the phase becomes ``stopped`` with a message; ``arrive_tolerance`` —
+    the approach begins only with the *measured* hand this near the pre-goal;
+    ``final_zone`` — within it the hand goes straight to the pre-goal when the guard
+    allows; ``min_support`` — a point with fewer other points within ``support_radius``
+    is an outlier and adds no repeller.
+
     **State**: the status and the navigator's
     :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
     generator, reached) are abstract state; every update builds the :class:`Navigator` from
@@ -333,6 +348,13 @@ class RBFNavigator(LeafSystem):
         lift_step: float | None = None,
         grip_time: float = 1.2,
         hold_time: float = 1.0,
+        guard_distance: float = 0.0,
+        max_holds: int = 40,
+        max_path: float = 0.0,
+        arrive_tolerance: float = 0.0,
+        final_zone: float = 0.0,
+        min_support: int = 0,
+        support_radius: float = 0.03,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -364,6 +386,16 @@ class RBFNavigator(LeafSystem):
             raise ValueError("approach_step and lift_step must be positive")
         self._grip_time, self._hold_time = float(grip_time), float(hold_time)
         self._period = float(period)
+        for name, value in (("guard_distance", guard_distance), ("max_path", max_path),
+                            ("arrive_tolerance", arrive_tolerance)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self._guard, self._max_holds = float(guard_distance), int(max_holds)
+        self._max_path, self._arrive = float(max_path), float(arrive_tolerance)
+        if not (np.isfinite(final_zone) and final_zone >= 0):
+            raise ValueError(f"final_zone must be a finite number >= 0, got {final_zone!r}")
+        self._final_zone = float(final_zone)
+        self._min_support, self._support_radius = int(min_support), float(support_radius)
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -399,6 +431,9 @@ class RBFNavigator(LeafSystem):
         goal = np.array(self.get_input_port(2).Eval(context), dtype=float)
         if not np.all(np.isfinite(goal)):
             raise ValueError(f"RBFNavigator: the goal input is not finite: {goal}")
+        if self._bounds is not None:  # a goal seen by the camera stays where the arm can go
+            goal = np.clip(goal, self._bounds[0] + [self._approach, 0.0, 0.0],
+                           self._bounds[1])
         return goal
 
     def _navigator(self, context, goal: np.ndarray) -> Navigator:
@@ -421,9 +456,26 @@ class RBFNavigator(LeafSystem):
         if obs.points.shape[0] <= seen:
             return seen
         pts = obs.points[seen:]
-        far = np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) > self._goal_radius
-        nav.observe(pts[far])
+        keep = np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) > self._goal_radius
+        if self._min_support > 0 and keep.any():
+            # Repair: a lone point (fewer than min_support others within support_radius among
+            # all points seen) is a reconstruction outlier, not an obstacle.
+            tree = cKDTree(obs.points)
+            counts = np.array([len(n) - 1 for n in tree.query_ball_point(
+                pts[keep], self._support_radius)])
+            idx = np.flatnonzero(keep)
+            keep[idx[counts < self._min_support]] = False
+        nav.observe(pts[keep], at=None)
         return int(obs.points.shape[0])
+
+    def _too_close(self, nav: Navigator, here: np.ndarray, there: np.ndarray) -> bool:
+        """Whether the step here → there brings the hand nearer than the guard distance to a
+        seen obstacle point (and nearer than it is now)."""
+        d_there = nav.field.hand_distances(there)
+        if d_there.size == 0:
+            return False
+        d_here = nav.field.hand_distances(here)
+        return bool(d_there.min() < self._guard and d_there.min() < d_here.min() - 1e-6)
 
     def _ramp(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
         d = b - a
@@ -448,6 +500,9 @@ class RBFNavigator(LeafSystem):
         obs: ObstacleObservation = self.get_input_port(0).Eval(context)
         P = np.asarray(self._hand(np.asarray(x[:6])))
         goal = self._goal_input(context)
+        if s.phase in ("approach", "arrive", "grasp", "lift", "done", "stopped") and np.all(
+                np.isfinite(s.goal)):
+            goal = s.goal.copy()  # the goal is refined up to the pre-goal, then held
         nav = self._navigator(context, goal)
         path = list(s.path)
         new = replace(s, goal=goal)
@@ -474,12 +529,44 @@ class RBFNavigator(LeafSystem):
                 new = replace(new, phase="navigate", travelled=0.0)
         elif phase == "navigate":
             seen = self._observe(nav, obs, s.seen, goal)
-            nxt = self._clip(nav.advance(s.target), goal)
-            path.append(nxt.copy())
-            new = replace(new, seen=seen, target=nxt,
-                          travelled=s.travelled + float(np.linalg.norm(nxt - s.target)))
-            if nav.reached:
+            pre = self.pre_goal(goal)
+            straight = self._ramp(s.target, pre)
+            if (self._final_zone > 0 and np.linalg.norm(s.target - pre) < self._final_zone
+                    and not self._too_close(nav, s.target, straight)):
+                # Repair: the last centimetres to the pre-goal in a straight line when that
+                # keeps the guard distance (the field's balance near the goal slows it).
+                nxt = self._clip(straight, goal)
+                nav.reached = bool(np.linalg.norm(nxt - pre) <= nav.goal_tolerance)
+            else:
+                nxt = self._clip(nav.advance(s.target), goal)
+            holds, message = 0, s.message
+            if self._guard > 0 and not nav.reached and self._too_close(nav, s.target, nxt):
+                # Guard (repair): never step closer to a seen obstacle point than
+                # guard_distance; hold, and let the stall test place a virtual repeller.
+                nxt, holds = s.target.copy(), s.holds + 1
+            step = float(np.linalg.norm(nxt - s.target))
+            if not np.allclose(nxt, s.target):
+                path.append(nxt.copy())
+            new = replace(new, seen=seen, target=nxt, holds=holds,
+                          travelled=s.travelled + step, path_length=s.path_length + step)
+            at_pre_goal = bool(np.linalg.norm(nxt - self.pre_goal(goal)) <= max(
+                nav.goal_tolerance, 1e-9))
+            if self._arrive > 0:
+                # Repair: the grasp phase only begins with the measured hand at the pre-goal.
+                at_pre_goal = at_pre_goal and bool(
+                    np.linalg.norm(P - self.pre_goal(goal)) <= self._arrive)
+                if nav.reached and not at_pre_goal:
+                    nav.reached = False  # wait at the pre-goal for the measured hand
+            if nav.reached and at_pre_goal:
                 new = replace(new, phase="approach", t_phase=t)
+            elif self._max_holds and holds >= self._max_holds:
+                new = replace(new, phase="stopped", t_phase=t, message=message + (
+                    f"stopped: no step keeps {1000 * self._guard:.0f} mm from the obstacles "
+                    f"seen ({holds} steps held); "))
+            elif self._max_path > 0 and new.path_length > self._max_path:
+                new = replace(new, phase="stopped", t_phase=t, message=message + (
+                    f"stopped: no way to the pre-goal found within {self._max_path:.2f} m of "
+                    "path; "))
             elif (new.travelled >= self._sense_every and s.n_sensing < self._max_sensing
                   and np.linalg.norm(goal - nxt) > self._sense_until):
                 new = replace(new, phase="sense_hold", anchor=nxt.copy(), t_phase=t)
@@ -524,3 +611,55 @@ class RBFNavigator(LeafSystem):
         goal = s.goal if np.all(np.isfinite(s.goal)) else self._template.field.goal
         output.set_value(self._template.field.with_repellers(state.repellers,
                                                              self.pre_goal(goal)))
+
+
+class GoalEstimator(LeafSystem):
+    """The grasp goal from the reconstructed points (Fig. 26: the points of G), not given.
+
+    ::
+
+                      ┌───────────────┐
+        obstacles ───→│ GoalEstimator │──→ goal  (3: the grasp position)
+                      └───────────────┘
+
+    The task names which object to fetch: the one standing nearest ``hint`` (x, y) on the
+    shelf, of radius ``radius``, grasped at height ``grasp_z``; its axis comes from the
+    points of the detector (:func:`~kiel_drake.planning.goal_points.estimate_goal`, points in
+    ``z_band``, seen from the last sensing pose) and is refined with every new sensing pair.
+    Until a group of points is found the output is the hint itself. Stateless: the output is
+    a function of the observation (recomputed when it changes); the hint is a numeric
+    parameter of the Context (:meth:`set_hint`).
+    """
+
+    def __init__(self, hint: np.ndarray, radius: float, grasp_z: float,
+                 z_band: tuple[float, float] | None = None) -> None:
+        super().__init__()
+        hint = np.asarray(hint, dtype=float).reshape(-1)
+        if hint.shape != (2,) or not np.all(np.isfinite(hint)):
+            raise ValueError(f"hint must be a finite (x, y), got {hint}")
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"radius must be positive, got {radius!r}")
+        self._radius, self._z = float(radius), float(grasp_z)
+        self._band = None if z_band is None else (float(z_band[0]), float(z_band[1]))
+        self._hint = self.DeclareNumericParameter(BasicVector(hint))
+        self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
+        self.DeclareVectorOutputPort("goal", 3, self._calc,
+                                     {self.all_input_ports_ticket(),
+                                      self.all_parameters_ticket()})
+
+    def set_hint(self, context, hint: np.ndarray) -> None:
+        """Use ``hint`` (x, y) in ``context`` (this system's)."""
+        hint = np.asarray(hint, dtype=float).reshape(-1)
+        if hint.shape != (2,) or not np.all(np.isfinite(hint)):
+            raise ValueError(f"hint must be a finite (x, y), got {hint}")
+        context.get_mutable_numeric_parameter(self._hint).SetFromVector(hint)
+
+    def estimate(self, context):
+        """The :class:`~kiel_drake.planning.goal_points.GoalEstimate` in ``context``."""
+        obs: ObstacleObservation = self.get_input_port(0).Eval(context)
+        hint = context.get_numeric_parameter(self._hint).get_value()
+        return estimate_goal(obs.points, hint, self._radius, z_band=self._band)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        est = self.estimate(context)
+        output.SetFromVector([est.xy[0], est.xy[1], self._z])

@@ -60,9 +60,13 @@ kinds:
   contact_resolution: 0.04
   pool: 1
 
-# The object to fetch (the middle can of Fig. 25) and where it stands; its position is the
-# loop's task input. The tool centre point grasps it 75 mm above the shelf.
-goal: {kind: goal_can, position: [0.86, 0.0], yaw: 0.0, mass: 0.15, grasp_height: 0.075}
+# The object to fetch (the middle can of Fig. 25) and where it stands (ground truth: where
+# the scene puts it). The task names it — the goal_can standing nearest `hint`, about 86 cm
+# in, in the middle — and with `source: camera` the loop finds its position in the
+# reconstructed points (Fig. 26); `source: given` hands the loop `position` (the report's
+# known goal). The tool centre point grasps it 75 mm above the shelf.
+goal: {kind: goal_can, position: [0.86, 0.0], yaw: 0.0, mass: 0.15, grasp_height: 0.075,
+       source: camera, hint: [0.86, 0.0]}
 
 # The obstacles of Fig. 25: a can on the left and a bottle on the right.
 obstacles:
@@ -87,9 +91,25 @@ navigation:
   max_wall: 0.0
   noise_std: 1.0
   reach_tolerance: 0.01
+  # The repairs of issue #14 (false: the report's field as printed); see the schema.
+  repairs: true
+  circulation: 1.5
+  hand_length: 0.20
+  hand_clearance: 0.055
+  merge_distance: 0.02
+  guard_distance: 0.06
+  max_holds: 40
+  max_path: 1.2
+  arrive_tolerance: 0.012
+  final_zone: 0.04
+  min_support: 2
+  support_radius: 0.03
+  sense_every: 0.08
+  max_sensing: 3
 
 # Random layouts of `kiel-drake evaluate fridge` (generator `flanking`: an obstacle on each
-# side in front of the goal, flanking the way in).
+# side in front of the goal, flanking the way in; `blocked`: one within 3 cm of the line from
+# the start to the goal; `cluttered`: three or more; `--layouts NAME` chooses one).
 layouts:
   generator: flanking
   goal_x: [0.84, 0.88]
@@ -101,6 +121,13 @@ layouts:
   start_x: 0.56
   start_y: [-0.10, 0.10]
   start_dz: [0.0, 0.03]
+  blocked_start_y: [0.14, 0.20]
+  blocked_x: [0.66, 0.72]
+  blocked_offset: 0.03
+  blocked_kinds: [bottle, can, carton]
+  extra: [1, 2]
+  extra_kinds: [can, carton]
+  max_draws: 40
 
 # Where unused pool bodies wait, held still, behind the robot (the next 0.25 m along -y).
 parking: [-0.9, 0.6, 0.0]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from kiel_drake.behaviors import fridge
-from kiel_drake.behaviors.fridge import calibration, ik
+from kiel_drake.behaviors.fridge import calibration, entry, ik, scene
 from kiel_drake.behaviors.fridge.figures import FIGURE_FILES
 from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
@@ -76,10 +76,14 @@ def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowl
     assert len(fridge.reconstruction_figure(scenario, first).axes[0].patches) == 4
     # A flanking layout of seed 5 (two obstacles: the carton's body parked) after it ...
     seed = 5
-    after = loop.run(fridge.random_arrangement(scenario, seed), seed=seed)
+    arrangement, _, _ = entry.feasible_arrangement(scenario, seed)
+    after = loop.run(arrangement, seed=seed)
     assert len(after.arrangement.obstacles) == 2
     # ... is the same as that trial alone, in a new loop (as an evaluation worker runs it).
     alone = fridge.FridgeTrials(scenario, knowledge).run_trial(seed)
+    assert alone["rrt_length"] > 0 and alone["layout"] == "flanking"  # the baseline's plan
+    alone = {k: v for k, v in alone.items() if k not in ("layout", "draw", "rrt_length",
+                                                         "rrt_clearance_mm", "rrt_s")}
     _equal_rows(_comparable(fridge.trial_row(scenario, after)), _comparable(alone))
     assert after.repellers > 10 and len(after.path) > 3  # field steps were taken
     # A scene the loop cannot run is refused before anything moves.
@@ -119,3 +123,24 @@ def _fake_result(scenario):
         sim_time=3.0, wall_time=9.0, reset_time=0.5, final_poses=(),
         path=np.zeros((1, 3)), observation=ObstacleObservation(),
         field=ForceField(np.zeros(3)))
+
+
+def test_closed_loop_reaches_the_goal_past_an_obstacle_on_the_way_in(knowledge):
+    """A blocked layout (``evaluate fridge --layouts blocked``, seed 102: a can 1.6 cm
+    beside the straight line from the start to the goal, checked feasible on the true
+    geometry): the loop — the obstacles from the camera only — reaches the goal within 1 cm
+    without touching anything (signed distances every plant step). The goal is given here
+    (``goal.source: given``): this asserts the navigation; the goal from the camera is off
+    by 8–20 mm in depth today (measured by ``kiel-drake evaluate fridge``, issue #14).
+    Small camera; the lift is cut short (the grasp is what is asserted)."""
+    scenario = entry.with_layouts(fridge.load_fridge_scenario(None, [
+        "camera_supersample=1", "navigation.max_time=20.0", "navigation.lift_step=0.003",
+        "goal.source=given"]), "blocked")
+    arrangement, _, plan = entry.feasible_arrangement(scenario, 102)
+    assert plan.found
+    assert np.abs(scene.line_offsets(scenario, arrangement)).min() <= 0.03
+    result = fridge.FridgeLoop(scenario, knowledge).run(arrangement, seed=102)
+    assert result.reached, result.reason
+    assert not result.collided and result.min_clearance_mm > 0.0, result.reason
+    assert result.phase in ("grasp", "lift", "done")
+    assert result.repellers > 0  # the can on the way was seen

@@ -5,13 +5,16 @@ One Diagram::
       station ─hand.rgba→ GreyCamera → SeededImageNoise ─grey_image→ ObstacleDetector
          ↑  └───────────── rx90.state ──────────────┬─────────────────────┘ obstacles
          │                                           ↓                         ↓
-         │   task_goal (ConstantVectorSource) ─goal→ RBFNavigator ←────────────┘
+         │   task_goal (GoalEstimator ← obstacles) ─goal→ RBFNavigator ←────────┘
          ├── rx90.position ← RBFInverseKinematics ← hand_position ─┘ │
          └── gripper.position ←──────────────────────────────────────┘
       station ─query_object→ ClearanceMonitor   (measuring only)
 
-The goal's position is the task input (the report assumes the goal is known; the
-``task_goal`` source is where a goal seen by the camera would plug in). The obstacles are
+The goal comes from the camera (``goal.source: camera``, default): the task names the
+object (the one nearest ``goal.hint``) and :class:`GoalEstimator` finds its axis in the
+reconstructed points (Fig. 26), refined with every sensing pair; with ``goal.source:
+given`` a ConstantVectorSource feeds the true position (the report assumes the goal is
+known). The obstacles are
 *not* given: the detector reconstructs them from the eye-in-hand images (SUSAN corners on
 the printed labels, flow while the hand backs off 50 mm, HME). Ground truth (object poses,
 signed distances) is read only to measure.
@@ -49,6 +52,7 @@ from kiel_drake.planning.force_field import ForceField, Navigator
 from kiel_drake.robot.station import build_station, station_plant
 from kiel_drake.robot.tool_point import tcp_position
 from kiel_drake.systems.navigation import (
+    GoalEstimator,
     ObstacleDetector,
     RBFInverseKinematics,
     RBFNavigator,
@@ -85,20 +89,47 @@ class FridgeLoop:
         self._detector = builder.AddNamedSystem(
             "detector", ObstacleDetector(knowledge.hme, calibration.camera_pose))
         # The field's goal is replaced at every update by the pre-goal of the task goal.
-        field = ForceField(np.array(scenario.start, dtype=float), clearance=nav.clearance,
-                           inaccuracy=nav.inaccuracy)
-        navigator = Navigator(field, step_length=nav.step_length,
-                              goal_tolerance=nav.goal_tolerance)
+        repairs = bool(nav.repairs)
         margin = scene.WORKSPACE_MARGIN
+        room = (ik.WORKSPACE_LO + margin, ik.WORKSPACE_HI - margin)
+        field = ForceField(np.array(scenario.start, dtype=float), clearance=nav.clearance,
+                           inaccuracy=nav.inaccuracy,
+                           circulation=nav.circulation if repairs else 0.0,
+                           hand_length=nav.hand_length if repairs else 0.0,
+                           hand_clearance=nav.hand_clearance if repairs else None,
+                           planar=repairs)
+        navigator = Navigator(field, step_length=nav.step_length,
+                              goal_tolerance=nav.goal_tolerance, choose_sides=repairs,
+                              room=room, merge_distance=nav.merge_distance if repairs else None,
+                              goal_zone=nav.final_zone if repairs else 0.0)
+        extra = dict(guard_distance=nav.guard_distance, max_holds=int(nav.max_holds),
+                     max_path=nav.max_path, arrive_tolerance=nav.arrive_tolerance,
+                     final_zone=nav.final_zone, min_support=int(nav.min_support),
+                     support_radius=nav.support_radius,
+                     sense_every=nav.sense_every, max_sensing=int(nav.max_sensing)
+                     ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
-            navigator, tcp_position, approach=nav.approach,
-            bounds=(ik.WORKSPACE_LO + margin, ik.WORKSPACE_HI - margin),
+            navigator, tcp_position, approach=nav.approach, bounds=room,
             floor_below_goal=FLOOR_BELOW_GOAL, past_pre_goal=PAST_PRE_GOAL,
             approach_step=nav.approach_step, lift_step=nav.lift_step, lift=nav.lift,
-            grip_opening=nav.grip_opening, goal_radius=nav.goal_radius))
-        self._goal = builder.AddNamedSystem("task_goal", ConstantVectorSource(np.zeros(3)))
+            grip_opening=nav.grip_opening, goal_radius=nav.goal_radius, **extra))
+        g = scenario.goal
+        self._from_camera = g.source == "camera"
+        if self._from_camera:
+            kind = scenario.kind(g.kind)
+            top = scenario.shelf.top
+            self._goal = builder.AddNamedSystem("task_goal", GoalEstimator(
+                np.array(g.hint, dtype=float), kind.radius if kind.shape == "cylinder" else
+                0.5 * min(kind.size), top + g.grasp_height,
+                (top + kind.label[0] - 0.01, top + kind.label[1] + 0.01)))
+        else:
+            self._goal = builder.AddNamedSystem("task_goal",
+                                                ConstantVectorSource(np.zeros(3)))
         ik_system = builder.AddNamedSystem("ik", RBFInverseKinematics(knowledge.ik))
-        self._monitor = builder.AddNamedSystem("monitor", ClearanceMonitor(self._plant))
+        # Collision = any negative signed distance at any simulation step: the monitor reads
+        # the scene graph at every step of the discrete plant.
+        self._monitor = builder.AddNamedSystem("monitor", ClearanceMonitor(
+            self._plant, period=float(scenario.station.time_step)))
         builder.Connect(station.GetOutputPort("hand.rgba"), grey.get_input_port())
         builder.Connect(grey.get_output_port(), self._noise.get_input_port())
         builder.Connect(self._noise.get_output_port(),
@@ -108,7 +139,10 @@ class FridgeLoop:
                             system.GetInputPort("rx90.state"))
         builder.Connect(self._detector.GetOutputPort("obstacles"),
                         self._navigator.GetInputPort("obstacles"))
-        builder.Connect(self._goal.get_output_port(), self._navigator.GetInputPort("goal"))
+        if self._from_camera:
+            builder.Connect(self._detector.GetOutputPort("obstacles"),
+                            self._goal.GetInputPort("obstacles"))
+        builder.Connect(self._goal.get_output_port(0), self._navigator.GetInputPort("goal"))
         builder.Connect(self._navigator.GetOutputPort("hand_position"),
                         ik_system.get_input_port())
         builder.Connect(ik_system.get_output_port(), station.GetInputPort("rx90.position"))
@@ -162,8 +196,9 @@ class FridgeLoop:
                 body.SetMass(pc, float(self.scenario.goal.mass))
         plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"),
                            ik.analytic_ik(np.asarray(arrangement.start, dtype=float)))
-        goal = scene.goal_position(self.scenario, arrangement)
-        self._goal.get_mutable_source_value(self._sub(self._goal)).set_value(goal)
+        if not self._from_camera:  # the report's known goal (ground truth as the task input)
+            goal = scene.goal_position(self.scenario, arrangement)
+            self._goal.get_mutable_source_value(self._sub(self._goal)).set_value(goal)
         self._noise.set_seed(self._sub(self._noise), int(seed))
         self._navigator.set_random_seed(self._sub(self._navigator), int(seed))
         self._simulator.Initialize()
@@ -197,14 +232,19 @@ class FridgeLoop:
             status = status_port.Eval(nav_context)
             if status.phase in ("grasp", "lift", "done") and tcp_at_arrival is None:
                 tcp_at_arrival = self._arm_tcp()  # measured: forward kinematics of q
-            if status.phase == "done":
+            if status.phase in ("done", "stopped"):
                 break
         wall = time.perf_counter() - t_wall
+        status = status_port.Eval(nav_context)
+        timeout = "" if status.phase in ("done", "stopped") else (
+            f"stopped: time limit {nav.max_time:.0f} s (simulated) in phase {status.phase}"
+            if t >= nav.max_time - 1e-9 else f"stopped: wall-time limit {nav.max_wall:.0f} s "
+            f"in phase {status.phase}")
         return self._measure(arrangement, placed, goal_model, z0, tcp_at_arrival, seed, wall,
-                             reset_time)
+                             reset_time, timeout)
 
     def _measure(self, arrangement, placed, goal_model, z0, tcp_at_arrival, seed, wall,
-                 reset_time) -> FridgeResult:
+                 reset_time, timeout: str = "") -> FridgeResult:
         """FOR MEASURING ONLY: ground truth after the episode."""
         scenario = self.scenario
         status = self._navigator.GetOutputPort("status").Eval(self._sub(self._navigator))
@@ -256,10 +296,13 @@ class FridgeLoop:
             occupied_conflict=occupied_space_check(
                 self.knowledge.ik, goal, not_goal(obs.points, goal,
                                                   scenario.navigation.goal_radius)),
-            phase=status.phase, message=status.message,
+            phase=status.phase, message=status.message + timeout,
             sim_time=float(self._simulator.get_context().get_time()), wall_time=wall,
             reset_time=reset_time, final_poses=tuple(poses), path=path, observation=obs,
-            field=field)
+            field=field,
+            goal_vision_error_mm=1000.0 * float(np.hypot(*(np.asarray(status.goal)[:2]
+                                                           - goal[:2]))),
+            goal_source=scenario.goal.source)
 
 
 def run_episode(scenario: FridgeScenario, knowledge: FridgeKnowledge,
