@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from kiel_drake.planning.geometry import angle_error_modulo
+from kiel_drake.planning.geometry import angle_error_modulo, symmetry_order
 from kiel_drake.planning.grasp import FingerPlates, GraspError, plan_clear_grasp
 from kiel_drake.planning.relations import (
     PlanarPose,
@@ -37,7 +37,6 @@ from kiel_drake.robot.kinematics import UnreachablePoseError
 from kiel_drake.robot.motion import MotionPlan, plan_pick_and_place
 from kiel_drake.vision.grasped import GripperHull, grasped_object_index, gripper_hull
 from kiel_drake.vision.impulse import suppress_impulses
-from kiel_drake.vision.metrics import mean_distance
 from kiel_drake.vision.plane import PlaneCalibration, rigid_transform_2d
 from kiel_drake.vision.recognition import (
     ModelLibrary,
@@ -316,26 +315,22 @@ class RelationSeen:
     rotation_deg: float
 
 
-def model_symmetry(boundary: np.ndarray, tolerance: float = 0.02) -> int:
-    """Largest n <= 12 such that turning the model's boundary (image px) about its centre
-    of area by 2π/n maps it onto itself within ``tolerance`` of its radius (mean distance):
-    6 for the hexagonal nut seen by the camera, 1 for most shapes."""
-    p = np.asarray(boundary, dtype=float)
+def model_symmetry(polygon: np.ndarray, tolerance: float = 0.06) -> int:
+    """Largest n <= 12 such that turning the model's polygon (its vertices in image px)
+    about its centre of area by 2π/n maps every vertex within ``tolerance`` × its radius of
+    a vertex (:func:`~kiel_drake.planning.geometry.symmetry_order`): 6 for the hexagonal
+    nut seen by the camera, 2 for a rectangle, 1 for most shapes. (On the vertices, not the
+    dense contour: a hexagon's contour is nearly as close to itself turned by 45°.)"""
+    p = np.asarray(polygon, dtype=float)
     x, y = p[:, 0], p[:, 1]
     cross = x * np.roll(y, -1) - np.roll(x, -1) * y
     area = 0.5 * cross.sum()
-    if abs(area) < 1e-9:
+    if len(p) < 3 or abs(area) < 1e-9:
         return 1
     centre = np.array([((x + np.roll(x, -1)) * cross).sum(), ((y + np.roll(y, -1)) * cross
                                                                ).sum()]) / (6 * area)
     q = p - centre
-    radius = float(np.linalg.norm(q, axis=1).max())
-    for n in range(12, 1, -1):
-        a = 2 * np.pi / n
-        turned = q @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
-        if mean_distance(turned, q) < tolerance * radius:
-            return n
-    return 1
+    return symmetry_order(q, tolerance=tolerance * float(np.linalg.norm(q, axis=1).max()))
 
 
 def relation_residuals(image: np.ndarray, library: ModelLibrary, relations: RelationSet,
@@ -364,7 +359,7 @@ def relation_residuals(image: np.ndarray, library: ModelLibrary, relations: Rela
                         or stacked[ti].support is not None):
                     continue
                 centre, theta = restore_pose(relation, poses[ti], poses[gi].area)
-                order = model_symmetry(library[relation.grasped].boundary)
+                order = model_symmetry(library[relation.grasped].polygon)
                 position = float(np.linalg.norm(poses[gi].center - centre)) * 1000
                 rotation = float(np.degrees(angle_error_modulo(poses[gi].theta, theta, order)))
                 if best is None or position < best.position_mm:

@@ -132,3 +132,16 @@ def test_a_declared_failure_stops_the_arm():
     simulator.AdvanceTo(status.t0 + status.plan.duration + 1.0)
     assert np.allclose(sequencer.GetOutputPort("rx90.position").Eval(context), held)
     assert not status.declared_success
+
+
+def test_model_symmetry_from_the_seen_polygon():
+    from kiel_drake.systems.arrange import model_symmetry
+
+    rng = np.random.default_rng(0)
+    angles = np.arange(6) * np.pi / 3 + 0.2
+    hexagon = 30 * np.c_[np.cos(angles), np.sin(angles)] + [200, 150]
+    assert model_symmetry(hexagon + rng.normal(0, 0.3, hexagon.shape)) == 6
+    rectangle = np.array([[0, 0], [60, 0], [60, 20], [0, 20]], float)
+    assert model_symmetry(rectangle) == 2
+    triangle = np.array([[0, 0], [80, 0], [0, 60]], float)
+    assert model_symmetry(triangle) == 1
