@@ -62,6 +62,7 @@ def result_row(result: ArrangeResult) -> dict[str, Any]:
         "grasp_check": result.grasp_ok, "checked_by": result.grasp_checked_by or "-",
         "seen_mm": result.seen_position_mm, "seen_deg": result.seen_rotation_deg,
         "skipped": result.skipped_frames, "sim_s": result.sim_time, "wall_s": result.wall_time,
+        "message": result.message,
     }
 
 
