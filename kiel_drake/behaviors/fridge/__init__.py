@@ -56,6 +56,11 @@ repellers at null vectors — and adds what the report's text leaves open:
 * *Sensing before the first move* and after every ``sense_every`` m (``max_sensing``).
 * *Grasp only at the pre-goal*: the approach begins only with the measured hand within
   ``arrive_tolerance`` of the pre-goal.
+* *The goal from the camera* (``goal.source: camera``; Fig. 26 reconstructs the points of
+  G): the task names the object (the one nearest ``goal.hint``), its axis comes from the
+  reconstructed points (:class:`~kiel_drake.systems.navigation.GoalEstimator`), refined
+  with every sensing pair and held from the straight approach on. ``given`` feeds the
+  true position (the report's known goal).
 * *A guard and a clear stop*: no field step brings the hand nearer than ``guard_distance``
   to a seen point; after ``max_holds`` refused steps or ``max_path`` m of path the hand
   stops (phase ``stopped``) with a message, instead of pushing on into an obstacle.
