@@ -69,8 +69,7 @@ def test_one_row_per_fault_with_honesty_counts(tmp_path):
     again = bench.fault_rows(FAKE, seeds=[100, 101, 102, 103], out=tmp_path, faults=faults,
                              log=logged.append)
     assert len(Runner.calls) == 12 and not any("knowledge" in m for m in logged)
-    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in again] == \
-        [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    assert again == rows
     # more seeds: only the new ones run
     bench.fault_rows(FAKE, seeds=[100, 101, 102, 103, 104], out=tmp_path, faults=faults[:1],
                      log=lambda s: None)

@@ -135,8 +135,8 @@ def fault_rows(behaviour: Behaviour, *, seeds: Sequence[int], out: Path,
         wanted = {int(s) for s in seeds}
         rows = [r for r in results.rows if int(r["seed"]) in wanted]
         row = summary_row(behaviour.name, label, rows, error_column)
-        row["wall_s"] = round(time.perf_counter() - start)
-        log(" | ".join(f"{k} {v}" for k, v in row.items()))
+        log(" | ".join(f"{k} {v}" for k, v in row.items())
+            + f" | {len(todo)} trials run in {time.perf_counter() - start:.0f} s")
         summary.append(row)
     return summary
 
