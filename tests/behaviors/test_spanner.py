@@ -82,14 +82,15 @@ def test_trials_are_pure_functions_of_the_seed(learning):
 
 def test_a_trial_under_camera_faults(learning):
     """Dropped frames and salt and pepper in both cameras: refused frames are skipped, the
-    trial succeeds and the loop says so."""
+    two nodes are executed as without faults (one 3 degree step) and the loop says so."""
     from kiel_drake.robot.faults_config import with_faults
 
     scenario, done = learning
     faulty = with_faults(scenario, "drop=0.2,saltpepper=0.03")
     row = SpannerTrials(faulty, done.knowledge, max_nodes=2).run_trial(3)
-    assert row["frames_skipped"] > 0
-    assert row["success"] and row["declared_success"], row["reason"]
+    assert row["frames_skipped"] > 0 and row["skipped"] == 0
+    assert row["declared_success"], row["declared_reason"]
+    assert row["screw_deg"] == pytest.approx(3.0, abs=1.0) and row["path_dev_max_mm"] < 2.0
 
 
 def test_run_the_moved_example_with_saved_knowledge(learning, tmp_path):
