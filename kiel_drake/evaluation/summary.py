@@ -25,7 +25,8 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
     denominator = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denominator
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # The interval holds p exactly (at p = 0 or 1 the bound meets p only up to rounding).
+    return (min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half)))
 
 
 def success_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -107,8 +108,8 @@ def write_summary_figures(rows: Sequence[dict[str, Any]], out: Path, *, title: s
                 lo, hi = wilson_interval(k, n)
                 centres.append(0.5 * (edges[b] + edges[b + 1]))
                 rates.append(k / n)
-                low.append(k / n - lo)
-                high.append(hi - k / n)
+                low.append(max(0.0, k / n - lo))
+                high.append(max(0.0, hi - k / n))
             ax.errorbar(centres, rates, yerr=[low, high], fmt="o-", capsize=3)
             ax.scatter(x, s.astype(float), s=8, c=np.where(s, "tab:green", "tab:red"), alpha=0.5)
             ax.set_ylim(-0.05, 1.05)

@@ -96,6 +96,19 @@ def test_wilson_interval_bounds():
     assert 0.76 < low < 0.77 and 0.99 < high <= 1.0
     with pytest.raises(ValueError):
         wilson_interval(5, 4)
+    for n in range(1, 60):  # the interval holds the rate itself, rounding included
+        for k in (0, n // 2, n):
+            low, high = wilson_interval(k, n)
+            assert low <= k / n <= high
+
+
+def test_success_figure_with_every_trial_succeeded(tmp_path):
+    from kiel_drake.evaluation.summary import write_summary_figures
+
+    rows = [{"success": True, "offset": 0.01 * k, "error_mm": 0.1 * k} for k in range(19)]
+    files = write_summary_figures(rows, tmp_path, title="all good", scene_columns=("offset",),
+                                  error_columns=("error_mm",))
+    assert any(f.name == "success_vs_scene.png" and f.stat().st_size > 0 for f in files)
 
 
 def test_declared_success_is_checked_against_ground_truth(tmp_path):
