@@ -211,7 +211,8 @@ class GripperTracker(LeafSystem):
                 if not verdict:  # not used: wait for the next frame
                     new.fresh[k] = False
                     new.skipped[k] += 1
-                    if old.results[k] is not None:
+                    if old.results[k] is not None:  # a refused frame is no tracking verdict
+                        new.found[k] = old.found[k]
                         new.lost[k] = old.lost[k]
                     continue
                 image = verdict.image

@@ -18,8 +18,8 @@ logged for measuring only.
 
 With ``camera_faults`` (issue 18) a :class:`~kiel_drake.systems.camera.CameraFaults` stage
 follows each grey camera, seeded per episode in the Context (``fault_seed``: the left
-camera 2·seed, the right 2·seed + 1, independent faults). The tracker gates every frame
-(:func:`~kiel_drake.vision.plausibility.gate_frame`, with or without faults) and gives no
+camera 2·seed, the right 2·seed + 1, independent faults). The tracker then gates every frame
+(:func:`~kiel_drake.vision.plausibility.gate_frame`) and gives no
 measurement for a refused one, so the attractor holds its command until the next good
 pair.
 """
@@ -142,13 +142,15 @@ class AttractionLoop:
                 image = faults.GetOutputPort("grey_image")
                 self.faults.append(faults)
             images.append(image)
-        # Every frame passes the tracker's gate (faults or not). The grey cameras have no
-        # sensor noise: a frozen frame is told from a still scene only while the arm moves
-        # (see gate_frame's max_frozen). The top faces' contrast floor allows a 25 % darker
-        # exposure (the reference point's default, 40 grey levels, x 0.75).
+        # With camera faults every frame passes the tracker's gate (without them the gate
+        # would only delay the first measurement after the hand-over by its reference
+        # frame). The grey cameras have no sensor noise: a frozen frame is told from a still
+        # scene only while the arm moves (see gate_frame's max_frozen). The top faces'
+        # contrast floor allows a 25 % darker exposure (the reference point's default, 40
+        # grey levels, x 0.75).
         self.tracker = builder.AddNamedSystem("tracker", GripperTracker(
             np.zeros((2, 2)), period=a.period, offset=0.001, start_time=self.handover,
-            patch_size=PATCH, grasped=grasped, frame_gate={},
+            patch_size=PATCH, grasped=grasped, frame_gate={} if spec.active else None,
             tracker_options={"reference_options": {"min_contrast": MIN_CONTRAST}}))
         builder.Connect(images[0], self.tracker.GetInputPort("left_image"))
         builder.Connect(images[1], self.tracker.GetInputPort("right_image"))
