@@ -24,6 +24,10 @@ __all__ = [
     "check_vector",
     "check_camera",
     "check_simple_polygon",
+    "FieldProblem",
+    "finite_numbers",
+    "number_in",
+    "number_range",
 ]
 
 #: Largest camera image side (pixels) a scenario may ask for.
@@ -145,3 +149,48 @@ def check_simple_polygon(vertices: Sequence[Sequence[float]], where: str, field:
             if (d1 * d2 < 0) and (d3 * d4 < 0):
                 fail(where, field, f"not a simple polygon: edges {i} and {j} cross")
     return p
+
+
+class FieldProblem(Exception):
+    """What is wrong with one field (``field``, ``reason``); a behaviour's checks catch it
+    and raise the one-line :class:`ScenarioError` naming the file."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(field, reason)
+        self.field, self.reason = field, reason
+
+
+def finite_numbers(values: object, size: int | None, field: str) -> np.ndarray:
+    """``values`` as a float array of ``size`` finite numbers, else :class:`FieldProblem`."""
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise FieldProblem(field, f"expected numbers, got {values!r}") from None
+    if size is not None and a.shape != (size,):
+        raise FieldProblem(field, f"expected {size} numbers, got "
+                                  f"{[float(v) for v in np.ravel(a)]}")
+    if not np.all(np.isfinite(a)):
+        raise FieldProblem(field, "must be finite numbers")
+    return a
+
+
+def number_in(value: object, low: float, high: float, field: str, unit: str = "",
+              low_open: bool = False) -> float:
+    """``value`` as a float in [low, high] (or (low, high]), else :class:`FieldProblem`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise FieldProblem(field, f"expected a number, got {value!r}")
+    x = float(value)
+    if not (np.isfinite(x) and (low < x if low_open else low <= x) and x <= high):
+        left = "(" if low_open else "["
+        raise FieldProblem(field, f"must lie in {left}{low:g}, {high:g}]{unit}, got {value!r}")
+    return x
+
+
+def number_range(values: Sequence[float], field: str, low: float = -np.inf,
+                 high: float = np.inf) -> np.ndarray:
+    """``[low, high]`` pair of finite numbers within the bounds, else :class:`FieldProblem`."""
+    a = finite_numbers(values, 2, field)
+    if a[0] > a[1] or a[0] < low or a[1] > high:
+        raise FieldProblem(field, f"expected [low, high] with {low:g} <= low <= high <= "
+                                  f"{high:g}, got {list(values)}")
+    return a

@@ -25,7 +25,13 @@ from kiel_drake.behaviors.arrange.scene import ROLES, TableObject
 from kiel_drake.planning.geometry import compose, outline_radius, placed_outline
 from kiel_drake.planning.polygons import points_in_polygon, polygon_gap, simple_polygon_problem
 from kiel_drake.robot.kinematics import UnreachablePoseError, inverse_kinematics
-from kiel_drake.robot.scenario_checks import fail
+from kiel_drake.robot.scenario_checks import (
+    FieldProblem,
+    fail,
+    finite_numbers,
+    number_in,
+    number_range,
+)
 from kiel_drake.robot.station import project_to_overhead_image
 from kiel_drake.robot.tool_point import flange_from_tcp, tcp_pose_down
 from kiel_drake.vision.shapes import SHAPES
@@ -47,45 +53,6 @@ APPROACH = 0.08
 VIEW_MARGIN_PX = 2.0
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 _PLACEMENTS = ("beside", "on_top")
-
-
-class _Fail(Exception):
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(field, reason)
-        self.field, self.reason = field, reason
-
-
-def _finite(values: object, size: int | None, field: str) -> np.ndarray:
-    try:
-        a = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise _Fail(field, f"expected numbers, got {values!r}") from None
-    if size is not None and a.shape != (size,):
-        raise _Fail(field, f"expected {size} numbers, got {list(np.ravel(a))}")
-    if not np.all(np.isfinite(a)):
-        raise _Fail(field, "must be finite numbers")
-    return a
-
-
-def _in(value: object, low: float, high: float, field: str, unit: str = "",
-        low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _Fail(field, f"expected a number, got {value!r}")
-    x = float(value)
-    ok = np.isfinite(x) and (low < x if low_open else low <= x) and x <= high
-    if not ok:
-        raise _Fail(field, f"must lie in {'(' if low_open else '['}{low:g}, {high:g}]{unit}, "
-                           f"got {value!r}")
-    return x
-
-
-def _range(values: Sequence[float], field: str, low: float = -np.inf,
-           high: float = np.inf) -> np.ndarray:
-    a = _finite(values, 2, field)
-    if a[0] > a[1] or a[0] < low or a[1] > high:
-        raise _Fail(field, f"expected [low, high] with {low:g} <= low <= high <= {high:g}, "
-                           f"got {list(values)}")
-    return a
 
 
 def image_margin_px(station, xy: np.ndarray, z: float) -> float:
@@ -144,104 +111,105 @@ def placement_problem(scenario: ArrangeScenario, placed: Sequence[tuple[str, Seq
 def _check_object(obj: TableObject, k: int, height: float) -> None:
     field = f"objects[{k}]"
     if not obj.name or not _NAME.match(obj.name):
-        raise _Fail(f"{field}.name", f"needs letters, digits, '_' or '-', got '{obj.name}'")
+        raise FieldProblem(f"{field}.name", f"needs letters, digits, '_' or '-', got '{obj.name}'")
     if obj.shape and obj.outline:
-        raise _Fail(f"{field}.outline", "give a shape or an outline, not both")
+        raise FieldProblem(f"{field}.outline", "give a shape or an outline, not both")
     if obj.shape and obj.shape not in SHAPES:
-        raise _Fail(f"{field}.shape", f"unknown shape '{obj.shape}' (known: "
+        raise FieldProblem(f"{field}.shape", f"unknown shape '{obj.shape}' (known: "
                                       f"{', '.join(sorted(SHAPES))})")
     if not obj.shape:
         if not obj.outline:
-            raise _Fail(f"{field}.outline", "give a shape or the outline's vertices")
+            raise FieldProblem(f"{field}.outline", "give a shape or the outline's vertices")
         problem = simple_polygon_problem(obj.outline)
         if problem is not None:
-            raise _Fail(f"{field}.outline", problem)
+            raise FieldProblem(f"{field}.outline", problem)
         if outline_radius(obj.outline_m()) > 0.15:
-            raise _Fail(f"{field}.outline", "reaches more than 0.15 m from the object's "
+            raise FieldProblem(f"{field}.outline", "reaches more than 0.15 m from the object's "
                                             "origin (give it in metres, about its centre)")
-    _in(obj.height, 0.005, 0.1, f"{field}.height", " m")
+    number_in(obj.height, 0.005, 0.1, f"{field}.height", " m")
     if abs(obj.height - height) > 1e-9:
-        raise _Fail(f"{field}.height", f"{obj.height} m is not the calibrated plane's "
+        raise FieldProblem(f"{field}.height", f"{obj.height} m is not the calibrated plane's "
                                        f"{height} m (calibration.height)")
-    _in(obj.grey, 0.0, 1.0, f"{field}.grey")
+    number_in(obj.grey, 0.0, 1.0, f"{field}.grey")
     if obj.role not in ROLES:
-        raise _Fail(f"{field}.role", f"must be one of {', '.join(ROLES)}, got '{obj.role}'")
-    _finite(obj.pose, 3, f"{field}.pose")
+        raise FieldProblem(f"{field}.role", f"must be one of {', '.join(ROLES)}, got '{obj.role}'")
+    finite_numbers(obj.pose, 3, f"{field}.pose")
 
 
 def _check_relation(s: ArrangeScenario, k: int) -> None:
     rel = s.relations[k]
     field = f"relations[{k}]"
     if not rel.name or not _NAME.match(rel.name) or rel.name in ("both", "all"):
-        raise _Fail(f"{field}.name", f"needs letters, digits, '_' or '-' (not 'both' or "
+        raise FieldProblem(f"{field}.name", f"needs letters, digits, '_' or '-' (not 'both' or "
                                      f"'all'), got '{rel.name}'")
     names = {o.name: o for o in s.objects}
     for part in ("grasped", "target"):
         name = getattr(rel, part)
         if name not in names:
-            raise _Fail(f"{field}.{part}", f"no object '{name}' (objects: "
+            raise FieldProblem(f"{field}.{part}", f"no object '{name}' (objects: "
                                            f"{', '.join(names)})")
         if names[name].role != "model":
-            raise _Fail(f"{field}.{part}", f"'{name}' is a {names[name].role}, not a model")
+            raise FieldProblem(f"{field}.{part}", f"'{name}' is a {names[name].role}, not a model")
     if rel.grasped == rel.target:
-        raise _Fail(f"{field}.target", "the grasped object cannot be its own target")
+        raise FieldProblem(f"{field}.target", "the grasped object cannot be its own target")
     if rel.placement not in _PLACEMENTS:
-        raise _Fail(f"{field}.placement", f"must be one of {', '.join(_PLACEMENTS)}, got "
+        raise FieldProblem(f"{field}.placement", f"must be one of {', '.join(_PLACEMENTS)}, got "
                                           f"'{rel.placement}'")
-    relative = _finite(rel.relative, 3, f"{field}.relative")
+    relative = finite_numbers(rel.relative, 3, f"{field}.relative")
     grasped, target = names[rel.grasped], names[rel.target]
     at = grasped.placed(relative)
     base = target.placed((0.0, 0.0, 0.0))
     if rel.on_top:
         if not np.all(points_in_polygon(at, base)):
-            raise _Fail(f"{field}.relative", f"puts the {rel.grasped} partly off the "
+            raise FieldProblem(f"{field}.relative", f"puts the {rel.grasped} partly off the "
                                              f"{rel.target} it should lie on")
         if grasped.grey < target.grey + ON_TOP_GREY_STEP:
-            raise _Fail(f"{field}.grasped", f"the {rel.grasped} (grey {grasped.grey:g}) must "
+            raise FieldProblem(f"{field}.grasped",
+                               f"the {rel.grasped} (grey {grasped.grey:g}) must "
                         f"be at least {ON_TOP_GREY_STEP:g} brighter than the {rel.target} "
                         f"(grey {target.grey:g}) to be seen on it")
         if not s.calibration.risers:
-            raise _Fail(f"{field}.placement", "on_top needs the height model "
+            raise FieldProblem(f"{field}.placement", "on_top needs the height model "
                                               "(calibration.risers is empty)")
     elif polygon_gap(at, base) < MIN_OBJECT_GAP:
-        raise _Fail(f"{field}.relative", f"puts the {rel.grasped} into the {rel.target} "
+        raise FieldProblem(f"{field}.relative", f"puts the {rel.grasped} into the {rel.target} "
                                          "(their outlines overlap or touch)")
     d = rel.demonstration
-    target_pose = _finite(d.target, 3, f"{field}.demonstration.target")
-    start = _finite(d.grasped_start, 3, f"{field}.demonstration.grasped_start")
+    target_pose = finite_numbers(d.target, 3, f"{field}.demonstration.target")
+    start = finite_numbers(d.grasped_start, 3, f"{field}.demonstration.grasped_start")
     goal = compose(target_pose, relative)
     problem = placement_problem(s, [(rel.target, target_pose), (rel.grasped, start)])
     if problem is not None:
-        raise _Fail(f"{field}.demonstration", problem)
+        raise FieldProblem(f"{field}.demonstration", problem)
     problem = placement_problem(s, [(rel.target, target_pose), (rel.grasped, goal)],
                                 on_top_of={rel.grasped: rel.target} if rel.on_top else None)
     if problem is not None:
-        raise _Fail(f"{field}.demonstration.target", f"the demonstrated goal: {problem}")
+        raise FieldProblem(f"{field}.demonstration.target", f"the demonstrated goal: {problem}")
 
 
 def _check_scene(s: ArrangeScenario, k: int) -> None:
     scene = s.scenes[k]
     field = f"scenes[{k}]"
     if scene.relation not in [r.name for r in s.relations]:
-        raise _Fail(f"{field}.relation", f"no relation '{scene.relation}' (relations: "
+        raise FieldProblem(f"{field}.relation", f"no relation '{scene.relation}' (relations: "
                                          f"{', '.join(r.name for r in s.relations)})")
     names = [o.name for o in s.objects]
     placed = []
     for j, p in enumerate(scene.objects):
         if p.name not in names:
-            raise _Fail(f"{field}.objects[{j}].name", f"no object '{p.name}'")
-        pose = _finite(p.pose, 3, f"{field}.objects[{j}].pose") if p.pose else \
+            raise FieldProblem(f"{field}.objects[{j}].name", f"no object '{p.name}'")
+        pose = finite_numbers(p.pose, 3, f"{field}.objects[{j}].pose") if p.pose else \
             np.asarray(s.object(p.name).pose, float)
         placed.append((p.name, pose))
     if len({n for n, _ in placed}) != len(placed):
-        raise _Fail(f"{field}.objects", "an object appears twice")
+        raise FieldProblem(f"{field}.objects", "an object appears twice")
     rel = s.relation(scene.relation)
     if not {rel.grasped, rel.target} <= {n for n, _ in placed}:
-        raise _Fail(f"{field}.objects", f"the scene lacks the {rel.grasped} or the "
+        raise FieldProblem(f"{field}.objects", f"the scene lacks the {rel.grasped} or the "
                                         f"{rel.target} of relation '{rel.name}'")
     problem = placement_problem(s, placed)
     if problem is not None:
-        raise _Fail(f"{field}.objects", problem)
+        raise FieldProblem(f"{field}.objects", problem)
 
 
 def _check_random(s: ArrangeScenario) -> None:
@@ -249,22 +217,23 @@ def _check_random(s: ArrangeScenario) -> None:
     names = {o.name: o for o in s.objects}
     for j, name in enumerate(r.distractors):
         if name not in names:
-            raise _Fail(f"random.distractors[{j}]", f"no object '{name}'")
+            raise FieldProblem(f"random.distractors[{j}]", f"no object '{name}'")
         if names[name].role != "distractor":
-            raise _Fail(f"random.distractors[{j}]", f"'{name}' is a model, not a distractor")
+            raise FieldProblem(f"random.distractors[{j}]", f"'{name}' is a model, not a distractor")
     count = r.count
     if (len(count) != 2 or any(isinstance(c, bool) or not isinstance(c, int) for c in count)
             or not 0 <= count[0] <= count[1] <= len(r.distractors)):
-        raise _Fail("random.count", f"expected [low, high] integers with 0 <= low <= high <= "
+        raise FieldProblem("random.count",
+                           f"expected [low, high] integers with 0 <= low <= high <= "
                                     f"{len(r.distractors)} (the distractors), got {count}")
-    x, y = _range(r.x, "random.x"), _range(r.y, "random.y")
-    _range(r.yaw, "random.yaw", -2 * np.pi, 2 * np.pi)
-    _in(r.clearance, 0.0, 0.2, "random.clearance", " m")
-    _in(r.margin, 0.0, 0.2, "random.margin", " m")
+    x, y = number_range(r.x, "random.x"), number_range(r.y, "random.y")
+    number_range(r.yaw, "random.yaw", -2 * np.pi, 2 * np.pi)
+    number_in(r.clearance, 0.0, 0.2, "random.clearance", " m")
+    number_in(r.margin, 0.0, 0.2, "random.margin", " m")
     corners = np.array([[x[0], y[0]], [x[1], y[0]], [x[1], y[1]], [x[0], y[1]]])
     z = s.station.table_height + s.calibration.height
     if image_margin_px(s.station, corners, z) < VIEW_MARGIN_PX:
-        raise _Fail("random.x", f"the random area x {list(r.x)}, y {list(r.y)} leaves the "
+        raise FieldProblem("random.x", f"the random area x {list(r.x)}, y {list(r.y)} leaves the "
                                 "overhead camera's view")
 
 
@@ -272,27 +241,27 @@ def _check_calibration(s: ArrangeScenario) -> None:
     c = s.calibration
     problem = simple_polygon_problem(c.outline)
     if problem is not None:
-        raise _Fail("calibration.outline", problem)
-    _in(c.height, 0.005, 0.1, "calibration.height", " m")
-    _in(c.grey, 0.0, 1.0, "calibration.grey")
-    _in(c.riser_grey, 0.0, 1.0, "calibration.riser_grey")
-    _in(c.riser_radius, 0.01, 0.2, "calibration.riser_radius", " m")
+        raise FieldProblem("calibration.outline", problem)
+    number_in(c.height, 0.005, 0.1, "calibration.height", " m")
+    number_in(c.grey, 0.0, 1.0, "calibration.grey")
+    number_in(c.riser_grey, 0.0, 1.0, "calibration.riser_grey")
+    number_in(c.riser_radius, 0.01, 0.2, "calibration.riser_radius", " m")
     if len(c.positions) < 4:
-        raise _Fail("calibration.positions", f"needs at least 4 known poses, got "
+        raise FieldProblem("calibration.positions", f"needs at least 4 known poses, got "
                                              f"{len(c.positions)}")
     for j, p in enumerate(c.positions):
-        _finite(p, 3, f"calibration.positions[{j}]")
+        finite_numbers(p, 3, f"calibration.positions[{j}]")
     if c.risers and len(c.risers) < 3:
-        raise _Fail("calibration.risers", f"needs at least 3 risers (or none), got "
+        raise FieldProblem("calibration.risers", f"needs at least 3 risers (or none), got "
                                           f"{len(c.risers)}")
     for j, p in enumerate(c.risers):
-        _finite(p, 2, f"calibration.risers[{j}]")
-    _finite(c.start, 3, "calibration.start")
+        finite_numbers(p, 2, f"calibration.risers[{j}]")
+    finite_numbers(c.start, 3, "calibration.start")
     z = s.station.table_height + c.height
     block = np.asarray(c.outline, float)
     for j, p in enumerate([c.start, *c.positions]):
         if image_margin_px(s.station, placed_outline(block, p), z) < VIEW_MARGIN_PX:
-            raise _Fail("calibration.positions" if j else "calibration.start",
+            raise FieldProblem("calibration.positions" if j else "calibration.start",
                         f"{list(p)} puts the block out of the overhead camera's view")
 
 
@@ -300,11 +269,11 @@ def _check_gripper(s: ArrangeScenario) -> None:
     from kiel_drake.robot.station import GRIPPER_MAX_OPENING
 
     g = s.gripper
-    _in(g.grasp_height, 0.0, 0.1, "gripper.grasp_height", " m", low_open=True)
-    _in(g.opening, 0.01, GRIPPER_MAX_OPENING, "gripper.opening", " m")
-    _in(g.max_width, 0.005, g.opening - 0.002, "gripper.max_width", " m")
-    _in(g.clearance, 0.0, 0.05, "gripper.clearance", " m")
-    _in(g.speed, 0.2, 3.0, "gripper.speed")
+    number_in(g.grasp_height, 0.0, 0.1, "gripper.grasp_height", " m", low_open=True)
+    number_in(g.opening, 0.01, GRIPPER_MAX_OPENING, "gripper.opening", " m")
+    number_in(g.max_width, 0.005, g.opening - 0.002, "gripper.max_width", " m")
+    number_in(g.clearance, 0.0, 0.05, "gripper.clearance", " m")
+    number_in(g.speed, 0.2, 3.0, "gripper.speed")
 
 
 def check_scenario(s: ArrangeScenario, where: str) -> None:
@@ -312,22 +281,22 @@ def check_scenario(s: ArrangeScenario, where: str) -> None:
     <reason>"`` for the first bad value of ``s`` (see the module docstring)."""
     try:
         if not s.station.cameras:
-            raise _Fail("station.cameras", "arrange needs the overhead camera")
+            raise FieldProblem("station.cameras", "arrange needs the overhead camera")
         names = [o.name for o in s.objects]
         for k, obj in enumerate(s.objects):
             _check_object(obj, k, s.calibration.height)
             if obj.name in names[:k]:
-                raise _Fail(f"objects[{k}].name", f"'{obj.name}' appears twice")
+                raise FieldProblem(f"objects[{k}].name", f"'{obj.name}' appears twice")
         if "calibration_block" in names:
-            raise _Fail("objects", "'calibration_block' is the calibration rig's name")
+            raise FieldProblem("objects", "'calibration_block' is the calibration rig's name")
         _check_calibration(s)
         _check_gripper(s)
-        _finite(s.modelling_spot, 3, "modelling_spot")
+        finite_numbers(s.modelling_spot, 3, "modelling_spot")
         if not s.relations:
-            raise _Fail("relations", "give at least one relation to demonstrate")
+            raise FieldProblem("relations", "give at least one relation to demonstrate")
         for k, rel in enumerate(s.relations):
             if rel.name in [r.name for r in s.relations[:k]]:
-                raise _Fail(f"relations[{k}].name", f"'{rel.name}' appears twice")
+                raise FieldProblem(f"relations[{k}].name", f"'{rel.name}' appears twice")
             _check_relation(s, k)
         _check_random(s)
         for k in range(len(s.scenes)):
@@ -336,6 +305,6 @@ def check_scenario(s: ArrangeScenario, where: str) -> None:
         for obj in models:
             problem = placement_problem(s, [(obj.name, s.modelling_spot)])
             if problem is not None:
-                raise _Fail("modelling_spot", problem)
-    except _Fail as err:
+                raise FieldProblem("modelling_spot", problem)
+    except FieldProblem as err:
         fail(where, err.field, err.reason)

@@ -32,6 +32,12 @@ from kiel_drake.behaviors.boundary.scene import (
 from kiel_drake.planning.geometry import outline_radius, placed_outline
 from kiel_drake.planning.polygons import polygon_gap, simple_polygon_problem
 from kiel_drake.robot.kinematics import UnreachablePoseError, inverse_kinematics
+from kiel_drake.robot.scenario_checks import (
+    FieldProblem,
+    finite_numbers,
+    number_in,
+    number_range,
+)
 from kiel_drake.robot.station import Scenario, ScenarioError, project_to_overhead_image
 from kiel_drake.robot.tool_point import flange_from_tcp, tcp_pose_down
 from kiel_drake.systems.boundary import TIP_BELOW_TCP
@@ -72,41 +78,6 @@ class _Parts:
     random: RandomScenes | None = None
 
 
-class _Fail(Exception):
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(field, reason)
-        self.field, self.reason = field, reason
-
-
-def _finite(values: object, size: int | None, field: str) -> np.ndarray:
-    try:
-        a = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise _Fail(field, f"expected numbers, got {values!r}") from None
-    if size is not None and a.shape != (size,):
-        raise _Fail(field, f"expected {size} numbers, got {[float(v) for v in np.ravel(a)]}")
-    if not np.all(np.isfinite(a)):
-        raise _Fail(field, "must be finite numbers")
-    return a
-
-
-def _in(value: float, low: float, high: float, field: str, unit: str = "",
-        low_open: bool = False) -> None:
-    ok = (low < value if low_open else low <= value) and value <= high and np.isfinite(value)
-    if not ok:
-        left = "(" if low_open else "["
-        raise _Fail(field, f"must lie in {left}{low:g}, {high:g}]{unit}, got {value!r}")
-
-
-def _range(values: Sequence[float], field: str, low: float = -np.inf,
-           high: float = np.inf) -> np.ndarray:
-    a = _finite(values, 2, field)
-    if a[0] > a[1] or a[0] < low or a[1] > high:
-        raise _Fail(field, f"expected [low, high] with {low:g} <= low <= high <= {high:g}, "
-                           f"got {list(values)}")
-    return a
-
-
 def tool_height(station: Scenario, calibration: CalibrationSettings,
                 follower: FollowerSettings) -> float:
     """Height (m) of the tool centre point while following the boundary."""
@@ -142,77 +113,80 @@ def unreachable_point(rectangle: np.ndarray, z_tcp: float, n: int = 5
 
 def _check_object(obj: BoundaryObject, scenario: _Parts, field: str) -> np.ndarray:
     if not obj.name or not _NAME.match(obj.name):
-        raise _Fail(f"{field}.name", f"needs letters, digits, '_' or '-', got '{obj.name}'")
+        raise FieldProblem(f"{field}.name", f"needs letters, digits, '_' or '-', got '{obj.name}'")
     if obj.shape and obj.outline:
-        raise _Fail(f"{field}.outline", "give a shape or an outline, not both")
+        raise FieldProblem(f"{field}.outline", "give a shape or an outline, not both")
     if obj.shape and obj.shape not in SHAPES:
-        raise _Fail(f"{field}.shape", f"unknown shape '{obj.shape}' (known: "
+        raise FieldProblem(f"{field}.shape", f"unknown shape '{obj.shape}' (known: "
                                       f"{', '.join(sorted(SHAPES))})")
     if not obj.shape:
         if not obj.outline:
-            raise _Fail(f"{field}.outline", "give a shape or the outline's vertices")
+            raise FieldProblem(f"{field}.outline", "give a shape or the outline's vertices")
         problem = simple_polygon_problem(obj.outline)
         if problem is not None:
-            raise _Fail(f"{field}.outline", problem)
+            raise FieldProblem(f"{field}.outline", problem)
         if outline_radius(obj.outline_m()) > 0.2:
-            raise _Fail(f"{field}.outline", "reaches more than 0.2 m from the object's "
+            raise FieldProblem(f"{field}.outline", "reaches more than 0.2 m from the object's "
                                             "origin (give it in metres, about its centre)")
-    _in(obj.height, 0.005, 0.1, f"{field}.height", " m")
+    number_in(obj.height, 0.005, 0.1, f"{field}.height", " m")
     if abs(obj.height - scenario.calibration.height) > 1e-9:
-        raise _Fail(f"{field}.height", f"{obj.height} m is not the calibrated plane's "
+        raise FieldProblem(f"{field}.height", f"{obj.height} m is not the calibrated plane's "
                                        f"{scenario.calibration.height} m "
                                        "(calibration.height)")
-    color = _finite(obj.color, 4, f"{field}.color")
+    color = finite_numbers(obj.color, 4, f"{field}.color")
     if np.any(color < 0) or np.any(color > 1):
-        raise _Fail(f"{field}.color", f"RGBA values must lie in [0, 1], got {obj.color}")
-    _finite(obj.pose, 3, f"{field}.pose")
+        raise FieldProblem(f"{field}.color", f"RGBA values must lie in [0, 1], got {obj.color}")
+    finite_numbers(obj.pose, 3, f"{field}.pose")
     placed = obj.placed()
     z = scenario.station.table_height + obj.height
     if image_margin_px(scenario.station, placed, z) < VIEW_MARGIN_PX:
-        raise _Fail(f"{field}.pose", f"{list(obj.pose)} puts the object (partly) out of the "
+        raise FieldProblem(f"{field}.pose", f"{list(obj.pose)} puts the object (partly) out of the "
                                      "overhead camera's view")
     return placed
 
 
 def _check_selection(rect: Rectangle, scenario: _Parts, field: str) -> np.ndarray:
-    _range(rect.x, f"{field}.x")
-    _range(rect.y, f"{field}.y")
+    number_range(rect.x, f"{field}.x")
+    number_range(rect.y, f"{field}.y")
     corners = rect.corners()
     if rect.x[1] - rect.x[0] < 0.01 or rect.y[1] - rect.y[0] < 0.01:
-        raise _Fail(field, "is smaller than 10 mm x 10 mm")
+        raise FieldProblem(field, "is smaller than 10 mm x 10 mm")
     z = scenario.station.table_height + scenario.calibration.height
     if image_margin_px(scenario.station, corners, z) < VIEW_MARGIN_PX:
-        raise _Fail(field, f"x {rect.x}, y {rect.y} is (partly) out of the overhead camera's "
+        raise FieldProblem(field,
+                           f"x {rect.x}, y {rect.y} is (partly) out of the overhead camera's "
                            "view")
     far = unreachable_point(corners, tool_height(scenario.station, scenario.calibration,
                                                    scenario.follower))
     if far is not None:
-        raise _Fail(field, f"out of reach: the tool cannot point down at ({far[0]:.3f}, "
+        raise FieldProblem(field, f"out of reach: the tool cannot point down at ({far[0]:.3f}, "
                            f"{far[1]:.3f}) m, {far[2]:.3f} m high")
     return corners
 
 
 def _check_scene(scene: BoundaryScene, scenario: _Parts, field: str) -> None:
     if not scene.name or not _NAME.match(scene.name):
-        raise _Fail(f"{field}.name", f"needs letters, digits, '_' or '-', got '{scene.name}'")
+        raise FieldProblem(f"{field}.name",
+                           f"needs letters, digits, '_' or '-', got '{scene.name}'")
     if scene.rule not in RULES:
-        raise _Fail(f"{field}.rule", f"unknown rule '{scene.rule}' (known: {', '.join(RULES)})")
+        raise FieldProblem(f"{field}.rule",
+                           f"unknown rule '{scene.rule}' (known: {', '.join(RULES)})")
     if not scene.objects:
-        raise _Fail(f"{field}.objects", "a scene needs at least one object")
+        raise FieldProblem(f"{field}.objects", "a scene needs at least one object")
     if len(scene.objects) > 1 and scene.rule != "length":
-        raise _Fail(f"{field}.rule", f"'{scene.rule}' moulds one object; a scene of "
+        raise FieldProblem(f"{field}.rule", f"'{scene.rule}' moulds one object; a scene of "
                                      f"{len(scene.objects)} objects needs 'length' (its "
                                      "boundary is their convex hull)")
     names = [o.name for o in scene.objects]
     placed = [_check_object(o, scenario, f"{field}.objects[{k}]")
               for k, o in enumerate(scene.objects)]
     if len(set(names)) != len(names):
-        raise _Fail(f"{field}.objects", f"object names must be unique, got {names}")
+        raise FieldProblem(f"{field}.objects", f"object names must be unique, got {names}")
     for i in range(len(placed)):
         for j in range(i):
             gap = polygon_gap(placed[i], placed[j])
             if gap < MIN_OBJECT_GAP:
-                raise _Fail(f"{field}.objects[{i}].pose",
+                raise FieldProblem(f"{field}.objects[{i}].pose",
                             f"'{names[i]}' overlaps or touches '{names[j]}' (gap "
                             f"{gap * 1000:.1f} mm)")
     corners = _check_selection(scene.selection, scenario, f"{field}.selection")
@@ -220,69 +194,70 @@ def _check_scene(scene: BoundaryScene, scenario: _Parts, field: str) -> None:
     for name, outline in zip(names, placed, strict=True):
         inside = min(float((outline - lo).min()), float((hi - outline).min()))
         if inside < MIN_SELECTION_MARGIN:
-            raise _Fail(f"{field}.selection", f"does not contain '{name}' with a margin of "
+            raise FieldProblem(f"{field}.selection", f"does not contain '{name}' with a margin of "
                                               f"{MIN_SELECTION_MARGIN * 1000:.0f} mm")
 
 
 def _check_settings(s: _Parts) -> None:
     if not s.station.cameras:
-        raise _Fail("station.cameras", "the behaviour needs the overhead camera")
-    _in(s.camera.noise_std, 0.0, 50.0, "camera.noise_std")
+        raise FieldProblem("station.cameras", "the behaviour needs the overhead camera")
+    number_in(s.camera.noise_std, 0.0, 50.0, "camera.noise_std")
     if not 0.0 <= s.camera.salt_pepper < 0.5:
-        raise _Fail("camera.salt_pepper", f"must lie in [0, 0.5), got {s.camera.salt_pepper}")
+        raise FieldProblem("camera.salt_pepper",
+                           f"must lie in [0, 0.5), got {s.camera.salt_pepper}")
     if s.snake.iterations_per_update < 1:
-        raise _Fail("snake.iterations_per_update", "must be at least 1")
-    _in(s.snake.period, 0.0, 1.0, "snake.period", " s", low_open=True)
-    _in(s.snake.start_spacing, 1.0, 50.0, "snake.start_spacing", " px")
-    _in(s.snake.threshold, 0.0, 255.0, "snake.threshold", low_open=True)
+        raise FieldProblem("snake.iterations_per_update", "must be at least 1")
+    number_in(s.snake.period, 0.0, 1.0, "snake.period", " s", low_open=True)
+    number_in(s.snake.start_spacing, 1.0, 50.0, "snake.start_spacing", " px")
+    number_in(s.snake.threshold, 0.0, 255.0, "snake.threshold", low_open=True)
     if s.snake.max_hits < 1:
-        raise _Fail("snake.max_hits", "must be at least 1")
-    _in(s.follower.height, 0.0, 0.2, "follower.height", " m", low_open=True)
-    _in(s.follower.speed, 0.0, 0.5, "follower.speed", " m/s", low_open=True)
-    _in(s.follower.spacing, 0.001, 0.05, "follower.spacing", " m")
+        raise FieldProblem("snake.max_hits", "must be at least 1")
+    number_in(s.follower.height, 0.0, 0.2, "follower.height", " m", low_open=True)
+    number_in(s.follower.speed, 0.0, 0.5, "follower.speed", " m/s", low_open=True)
+    number_in(s.follower.spacing, 0.001, 0.05, "follower.spacing", " m")
     c = s.calibration
     problem = simple_polygon_problem(c.outline)
     if problem is not None:
-        raise _Fail("calibration.outline", problem)
-    _in(c.height, 0.005, 0.1, "calibration.height", " m")
+        raise FieldProblem("calibration.outline", problem)
+    number_in(c.height, 0.005, 0.1, "calibration.height", " m")
     if len(c.positions) < 4:
-        raise _Fail("calibration.positions", "needs at least 4 poses for a homography")
+        raise FieldProblem("calibration.positions", "needs at least 4 poses for a homography")
     for k, pose in enumerate(c.positions):
-        _finite(pose, 3, f"calibration.positions[{k}]")
+        finite_numbers(pose, 3, f"calibration.positions[{k}]")
         block = placed_outline(np.asarray(c.outline, float), pose)
         if image_margin_px(s.station, block, s.station.table_height + c.height) < 1:
-            raise _Fail(f"calibration.positions[{k}]", f"{list(pose)} is out of view")
+            raise FieldProblem(f"calibration.positions[{k}]", f"{list(pose)} is out of view")
 
 
 def _check_random(s: _Parts) -> None:
     r = s.random
     if not r.shapes:
-        raise _Fail("random.shapes", "needs at least one shape")
+        raise FieldProblem("random.shapes", "needs at least one shape")
     for k, shape in enumerate(r.shapes):
         if shape not in SHAPES:
-            raise _Fail(f"random.shapes[{k}]", f"unknown shape '{shape}' (known: "
+            raise FieldProblem(f"random.shapes[{k}]", f"unknown shape '{shape}' (known: "
                                                f"{', '.join(sorted(SHAPES))})")
     if len(set(r.shapes)) != len(r.shapes):
-        raise _Fail("random.shapes", "list each shape once")
+        raise FieldProblem("random.shapes", "list each shape once")
     if len(r.count) != 2 or not 1 <= r.count[0] <= r.count[1] <= len(r.shapes):
-        raise _Fail("random.count", f"expected [low, high] with 1 <= low <= high <= "
+        raise FieldProblem("random.count", f"expected [low, high] with 1 <= low <= high <= "
                                     f"{len(r.shapes)} (the number of shapes), got {r.count}")
     if r.rule not in RULES:
-        raise _Fail("random.rule", f"unknown rule '{r.rule}' (known: {', '.join(RULES)})")
-    x, y = _range(r.x, "random.x"), _range(r.y, "random.y")
-    _range(r.yaw, "random.yaw")
-    _range(r.gap, "random.gap", low=MIN_OBJECT_GAP, high=0.2)
-    _in(r.margin, MIN_SELECTION_MARGIN, 0.1, "random.margin", " m")
-    color = _finite(r.color, 4, "random.color")
+        raise FieldProblem("random.rule", f"unknown rule '{r.rule}' (known: {', '.join(RULES)})")
+    x, y = number_range(r.x, "random.x"), number_range(r.y, "random.y")
+    number_range(r.yaw, "random.yaw")
+    number_range(r.gap, "random.gap", low=MIN_OBJECT_GAP, high=0.2)
+    number_in(r.margin, MIN_SELECTION_MARGIN, 0.1, "random.margin", " m")
+    color = finite_numbers(r.color, 4, "random.color")
     if np.any(color < 0) or np.any(color > 1):
-        raise _Fail("random.color", f"RGBA values must lie in [0, 1], got {r.color}")
+        raise FieldProblem("random.color", f"RGBA values must lie in [0, 1], got {r.color}")
     area = np.array([[x[0], y[0]], [x[1], y[0]], [x[1], y[1]], [x[0], y[1]]])
     z = s.station.table_height + s.calibration.height
     if image_margin_px(s.station, area, z) < VIEW_MARGIN_PX:
-        raise _Fail("random", f"x {r.x}, y {r.y} reaches out of the overhead camera's view")
+        raise FieldProblem("random", f"x {r.x}, y {r.y} reaches out of the overhead camera's view")
     far = unreachable_point(area, tool_height(s.station, s.calibration, s.follower))
     if far is not None:
-        raise _Fail("random", f"x {r.x}, y {r.y} is out of reach at ({far[0]:.3f}, "
+        raise FieldProblem("random", f"x {r.x}, y {r.y} is out of reach at ({far[0]:.3f}, "
                               f"{far[1]:.3f}) m")
 
 
@@ -297,11 +272,11 @@ def check_scenario(where: str, *, station: Scenario, scenes: Sequence[BoundarySc
         _check_settings(parts)
         names = [s.name for s in scenes]
         if len(set(names)) != len(names):
-            raise _Fail("scenes", f"scene names must be unique, got {names}")
+            raise FieldProblem("scenes", f"scene names must be unique, got {names}")
         for k, scene in enumerate(scenes):
             _check_scene(scene, parts, f"scenes[{k}]")
         _check_random(parts)
-    except _Fail as fail:
+    except FieldProblem as fail:
         raise ScenarioError(f"{where}: field '{fail.field}': {fail.reason}") from None
 
 
@@ -311,6 +286,6 @@ def scene_problem(scene: BoundaryScene, *, station: Scenario, calibration: Calib
     try:
         _check_scene(scene, _Parts(station=station, calibration=calibration,
                                    follower=follower), "scene")
-    except _Fail as fail:
+    except FieldProblem as fail:
         return f"{fail.field}: {fail.reason}"
     return None
