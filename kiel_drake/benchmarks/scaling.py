@@ -36,6 +36,7 @@ def scaling_rows(name: str, *, trials: int = 8, seed: int = 100, out: Path,
     scenario = behaviour.load_scenario(None, ())
     seeds = list(range(seed, seed + trials))
     out = Path(out) / f"scaling_{behaviour.key}"
+    out.mkdir(parents=True, exist_ok=True)  # knowledge may be kept beside it
     # Learn the knowledge once (saved under out), so that both runs only load it.
     assert behaviour.evaluation is not None
     t0 = time.perf_counter()
