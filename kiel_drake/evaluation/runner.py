@@ -32,8 +32,8 @@ from kiel_drake.evaluation.summary import (
 
 __all__ = ["EvaluationResult", "evaluate", "TIMING_COLUMNS"]
 
-#: Columns that differ between runs of the same trial (timing, where it ran).
-TIMING_COLUMNS = ("wall_s", "trial_s", "worker", "retried")
+#: Columns that differ between runs of the same trial (wall-clock timings, where it ran).
+TIMING_COLUMNS = ("wall_s", "trial_s", "reset_s", "rrt_s", "worker", "retried")
 #: A behaviour reports ``declared_success`` (what it said of itself) beside ``success``
 #: (ground truth); neither may contradict the other.
 HONESTY_METRICS = (

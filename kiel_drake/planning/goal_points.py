@@ -8,9 +8,22 @@ radius (a can of 30 mm) — and its position comes from the points alone:
 1. the points within the object's height band are grouped into objects (single linkage of
    their horizontal positions, ``cluster_distance``; SciPy);
 2. the group nearest the hint (its horizontal median) is the goal's;
-3. its axis lies behind the group's median along the viewing direction (default the
-   camera's axis, world +x) by the mean depth of points spread evenly over ±60° of the
-   face towards the camera: r·sin θ/θ = 0.83 r.
+3. when the points carry their viewpoints (where the camera that reconstructed them stood),
+   only the group's points seen from the nearest view are used — those whose camera stood
+   within ``near_band`` of the nearest camera's distance to the group, if at least
+   ``min_points`` of them: the depth
+   error of a flow reconstruction grows with the range (measured on flanking scenes: the
+   goal's points lay 15 mm too near the camera seen from 0.35 m, 4 mm from 0.26 m), so the
+   nearer view refines the estimate instead of being averaged with the far one;
+4. the axis: the group's lateral centre (across the viewing direction — the nearest
+   camera's, else world +x) is the median of the points' lateral positions; each point at
+   lateral offset ℓ from it on a circle of radius r lies √(r² − ℓ²) in front of the axis,
+   so the axis depth is the median of (point depth + √(r² − ℓ²)). This rests on the
+   geometry alone, not on how the visible corners spread over the face (assuming them
+   evenly over ±60°, r·sin θ/θ, put the axis 5–7 mm too near the camera on flanking scenes:
+   the label's corners at the face's middle are found more often than those at its sides).
+   A free circle fit does worse: depths scatter by ±2 cm and pull the centre into the
+   points.
 
 Calling it again with more points (the hand nearer, more sensing pairs) refines it.
 Hand-written glue around SciPy.
@@ -40,7 +53,9 @@ class GoalEstimate:
 def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
                   viewpoint: np.ndarray | None = None, z_band: tuple[float, float] | None = None,
                   cluster_distance: float = 0.04, max_hint_distance: float = 0.12,
-                  min_points: int = 6, visible_half_angle_deg: float = 60.0) -> GoalEstimate:
+                  min_points: int = 6,
+                  viewpoints: np.ndarray | None = None, near_band: float = 0.01
+                  ) -> GoalEstimate:
     """Axis of the object nearest ``hint`` (x, y) from the world ``points`` (k, 3).
 
     Parameters
@@ -59,11 +74,22 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     cluster_distance, max_hint_distance, min_points
         Grouping distance; a group further than this from the hint, or with fewer points,
         is not the goal's.
+    viewpoints : array (k, 3), optional
+        Where the camera that reconstructed each point stood (world): with them only the
+        group's points seen from the nearest view are used (step 3).
     """
     hint = np.asarray(hint, dtype=float).reshape(2)
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    views = None
+    if viewpoints is not None:
+        views = np.asarray(viewpoints, dtype=float).reshape(-1, 3)
+        if views.shape[0] != pts.shape[0]:
+            raise ValueError(f"viewpoints must have one row per point ({pts.shape[0]}), "
+                             f"got {views.shape[0]}")
     if z_band is not None:
-        pts = pts[(pts[:, 2] >= z_band[0]) & (pts[:, 2] <= z_band[1])]
+        inside = (pts[:, 2] >= z_band[0]) & (pts[:, 2] <= z_band[1])
+        pts = pts[inside]
+        views = None if views is None else views[inside]
     if pts.shape[0] < min_points:
         return GoalEstimate(hint.copy(), 0, False)
     xy = pts[:, :2]
@@ -80,15 +106,21 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     if best is None or best_d > max_hint_distance + radius:
         return GoalEstimate(hint.copy(), 0, False)
     group = xy[best]
+    nearest_eye = None
+    if views is not None:
+        seen_from = np.linalg.norm(views[best][:, :2] - np.median(group, axis=0), axis=1)
+        near = seen_from <= seen_from.min() + near_band
+        if near.sum() >= min_points:
+            group = group[near]
+            nearest_eye = views[best][int(np.argmin(seen_from)), :2]
     med = np.median(group, axis=0)
-    view = (med - np.asarray(viewpoint, dtype=float)[:2] if viewpoint is not None
-            else np.array([1.0, 0.0]))
+    eye = (np.asarray(viewpoint, dtype=float)[:2] if viewpoint is not None else nearest_eye)
+    view = med - eye if eye is not None else np.array([1.0, 0.0])
     view = view / max(float(np.linalg.norm(view)), 1e-9)
-    # Points seen evenly over ±θ of the face towards the camera lie, on average,
-    # r·sin θ / θ in front of the axis (θ = 60°: 0.83 r). A fitted circle does worse here:
-    # the reconstructed depths scatter by ±2 cm, and the fit then pulls the centre into the
-    # points (27 mm off where this is 8 mm, measured on a flanking scene).
-    theta = np.radians(visible_half_angle_deg)
-    centre = med + radius * (np.sin(theta) / theta) * view
+    across = np.array([-view[1], view[0]])
+    lateral, depth = group @ across, group @ view
+    centre_lateral = float(np.median(lateral))
+    ahead = np.sqrt(np.clip(radius**2 - (lateral - centre_lateral) ** 2, 0.0, None))
+    centre = centre_lateral * across + float(np.median(depth + ahead)) * view
     spread = float(np.median(np.abs(np.linalg.norm(group - centre, axis=1) - radius)))
-    return GoalEstimate(centre, int(best.sum()), True, spread)
+    return GoalEstimate(centre, int(group.shape[0]), True, spread)

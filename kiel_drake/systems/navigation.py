@@ -97,10 +97,14 @@ class ObstacleObservation:
     ``points``: all reconstructed world points so far; ``n_pairs``: sensing pairs used;
     ``corners`` / ``camera_points``: the last pair's corners and camera-frame points;
     ``key_image`` / ``key_pose``: the image and camera pose the next pair starts from;
-    ``first_near`` / ``first_corners``: the first pair's near image and its corners (Fig. 25).
+    ``first_near`` / ``first_corners``: the first pair's near image and its corners (Fig. 25);
+    ``viewpoints``: for every point, the position of the camera that reconstructed it (the
+    pair's far camera, world; the depth error of flow grows with the distance, so nearer
+    views are trusted more).
     """
 
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    viewpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     n_pairs: int = 0
     corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     camera_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -205,7 +209,9 @@ class ObstacleDetector(LeafSystem):
             corners, cam, world = detect_obstacles(obs.key_image, image, self._hme, X_WC,
                                                    susan_t=self._susan_t)
             new = replace(new, points=np.vstack([obs.points, world]), n_pairs=obs.n_pairs + 1,
-                          corners=corners, camera_points=cam)
+                          corners=corners, camera_points=cam,
+                          viewpoints=np.vstack([obs.viewpoints, np.tile(
+                              X_WC.translation(), (world.shape[0], 1))]))
             if obs.first_near is None:
                 new = replace(new, first_near=obs.key_image, first_corners=corners)
         state.get_mutable_abstract_state(self._obs).set_value(new)
@@ -249,7 +255,8 @@ class NavigatorStatus:
     ``seen``: obstacle points already turned into repellers; ``path``: commanded positions
     (the measured start first); ``opening``: commanded gripper opening; ``t_phase``: when
     the phase began; ``n_sensing``: sensing moves done; ``message``: what went wrong;
-    ``holds``: field steps refused in a row by the guard; ``path_length``: field path so far.
+    ``holds``: field steps refused in a row by the guard; ``path_length``: field path so far;
+    ``near_sensed``: whether the last look from ``sense_near`` has been taken.
     """
 
     phase: str = "start"
@@ -266,6 +273,7 @@ class NavigatorStatus:
     message: str = ""
     holds: int = 0
     path_length: float = 0.0
+    near_sensed: bool = False
 
 
 #: The approach direction: the tool axis of the horizontal approach, world +x.
@@ -314,7 +322,10 @@ class RBFNavigator(LeafSystem):
     the approach begins only with the *measured* hand this near the pre-goal;
     ``final_zone`` — within it the hand goes straight to the pre-goal when the guard
     allows; ``min_support`` — a point with fewer other points within ``support_radius``
-    is an outlier and adds no repeller.
+    is an outlier and adds no repeller; ``sense_near`` — once, when the hand first comes
+    within this distance of the goal, one more sensing move (§4.5: the goal G is seen with
+    the obstacles, Fig. 26; the depth error of flow grows with the distance, so the goal is
+    refined from near before the approach; 0: off).
 
     **State**: the status and the navigator's
     :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
@@ -355,6 +366,7 @@ class RBFNavigator(LeafSystem):
         final_zone: float = 0.0,
         min_support: int = 0,
         support_radius: float = 0.03,
+        sense_near: float = 0.0,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -396,6 +408,9 @@ class RBFNavigator(LeafSystem):
             raise ValueError(f"final_zone must be a finite number >= 0, got {final_zone!r}")
         self._final_zone = float(final_zone)
         self._min_support, self._support_radius = int(min_support), float(support_radius)
+        if not (np.isfinite(sense_near) and sense_near >= 0):
+            raise ValueError(f"sense_near must be a finite number >= 0, got {sense_near!r}")
+        self._sense_near = float(sense_near)
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -488,8 +503,10 @@ class RBFNavigator(LeafSystem):
         x = self.get_input_port(1).Eval(context)
         P = np.asarray(self._hand(np.asarray(x[:6])), dtype=float).copy()
         s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
-        new = replace(s, phase="start", target=P, anchor=P.copy(),
-                      goal=self._goal_input(context), path=(P.copy(),), t_phase=0.0)
+        goal = self._goal_input(context)
+        new = replace(s, phase="start", target=P, anchor=P.copy(), goal=goal,
+                      path=(P.copy(),), t_phase=0.0,
+                      near_sensed=bool(np.linalg.norm(goal - P) <= self._sense_near))
         state.get_mutable_abstract_state(self._status).set_value(new)
 
     def _update(self, context, state) -> None:
@@ -567,6 +584,11 @@ class RBFNavigator(LeafSystem):
                 new = replace(new, phase="stopped", t_phase=t, message=message + (
                     f"stopped: no way to the pre-goal found within {self._max_path:.2f} m of "
                     "path; "))
+            elif (self._sense_near > 0 and not s.near_sensed
+                  and np.linalg.norm(goal - nxt) <= self._sense_near):
+                # Repair: one last look from near, so the goal is refined before the approach.
+                new = replace(new, phase="sense_hold", anchor=nxt.copy(), t_phase=t,
+                              near_sensed=True)
             elif (new.travelled >= self._sense_every and s.n_sensing < self._max_sensing
                   and np.linalg.norm(goal - nxt) > self._sense_until):
                 new = replace(new, phase="sense_hold", anchor=nxt.copy(), t_phase=t)
@@ -658,7 +680,9 @@ class GoalEstimator(LeafSystem):
         """The :class:`~kiel_drake.planning.goal_points.GoalEstimate` in ``context``."""
         obs: ObstacleObservation = self.get_input_port(0).Eval(context)
         hint = context.get_numeric_parameter(self._hint).get_value()
-        return estimate_goal(obs.points, hint, self._radius, z_band=self._band)
+        views = obs.viewpoints if obs.viewpoints.shape[0] == obs.points.shape[0] else None
+        return estimate_goal(obs.points, hint, self._radius, z_band=self._band,
+                             viewpoints=views)
 
     def _calc(self, context, output: BasicVector) -> None:
         est = self.estimate(context)

@@ -106,6 +106,7 @@ navigation:
   support_radius: 0.03
   sense_every: 0.08
   max_sensing: 3
+  sense_near: 0.19
 
 # Random layouts of `kiel-drake evaluate fridge` (generator `flanking`: an obstacle on each
 # side in front of the goal, flanking the way in; `blocked`: one within 3 cm of the line from

@@ -198,13 +198,14 @@ def record_calibration(
     return seq
 
 
-def train_reconstructor(seq: CalibrationSequence, seed: int = 0, n_jobs: int = 1
-                        ) -> HMEReconstructor:
-    """Train the two-layer HME (§4.3 items 2–3) on the pairs of a calibration run."""
+def train_reconstructor(seq: CalibrationSequence, seed: int = 0, n_jobs: int = 1,
+                        map_fn=None) -> HMEReconstructor:
+    """Train the two-layer HME (§4.3 items 2–3) on the pairs of a calibration run
+    (``map_fn``: fit its networks in parallel, :mod:`kiel_drake.learning.parallel`)."""
     return HMEReconstructor(
         image_size=(IMAGE_SIZE, IMAGE_SIZE), grid=(6, 6), n_jobs=n_jobs, seed=seed,
         min_knot_samples=30,
-    ).fit(seq.pairs)
+    ).fit(seq.pairs, map_fn=map_fn)
 
 
 def _stats(method: str, pred: np.ndarray, xyz: np.ndarray, **extra) -> dict:

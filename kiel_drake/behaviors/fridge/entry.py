@@ -40,10 +40,11 @@ def _knowledge_folder(out: Path, knowledge_dir: str | None) -> Path:
 
 def prepare_knowledge(out: Path, *, scenario: FridgeScenario, seed: int = 0, log=print,
                       knowledge_dir: str | None = None, relearn: bool = False,
-                      **_options: Any) -> FridgeKnowledge:
+                      map_fn=None, **_options: Any) -> FridgeKnowledge:
     """The HME and the IK mixture, loaded from ``knowledge_dir`` (default ``OUT/knowledge``)
-    or learned and saved there."""
-    return prepare(_knowledge_folder(out, knowledge_dir), seed=seed, relearn=relearn, log=log)
+    or learned and saved there (their networks fitted through ``map_fn`` when given)."""
+    return prepare(_knowledge_folder(out, knowledge_dir), seed=seed, relearn=relearn, log=log,
+                   map_fn=map_fn)
 
 
 def _episode_row(result: FridgeResult) -> dict[str, Any]:
@@ -369,6 +370,7 @@ BEHAVIOUR = Behaviour(
     options=_KNOWLEDGE_OPTIONS,
     evaluation=Evaluation(
         prepare=prepare_knowledge,
+        trains_in_parallel=True,
         make_runner=make_runner,
         summarise=summarise,
         summary_metrics=(

@@ -106,7 +106,8 @@ class FridgeLoop:
                      max_path=nav.max_path, arrive_tolerance=nav.arrive_tolerance,
                      final_zone=nav.final_zone, min_support=int(nav.min_support),
                      support_radius=nav.support_radius,
-                     sense_every=nav.sense_every, max_sensing=int(nav.max_sensing)
+                     sense_every=nav.sense_every, max_sensing=int(nav.max_sensing),
+                     sense_near=nav.sense_near,
                      ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
             navigator, tcp_position, approach=nav.approach, bounds=room,
@@ -119,7 +120,8 @@ class FridgeLoop:
             kind = scenario.kind(g.kind)
             top = scenario.shelf.top
             self._goal = builder.AddNamedSystem("task_goal", GoalEstimator(
-                np.array(g.hint, dtype=float), kind.radius if kind.shape == "cylinder" else
+                np.array(g.hint, dtype=float),
+                objects.label_corner_radius(kind) if kind.shape == "cylinder" else
                 0.5 * min(kind.size), top + g.grasp_height,
                 (top + kind.label[0] - 0.01, top + kind.label[1] + 0.01)))
         else:

@@ -182,7 +182,9 @@ def plan_rrt_connect(geometry: TrueGeometry, *, time_limit: float = 5.0, seed: i
     if not solved or not setup.haveExactSolutionPath():
         return PlannedPath(None, float("nan"), time.perf_counter() - t0,
                            f"RRT-Connect found no path in {time_limit:.0f} s")
-    setup.simplifySolution(1.0)
+    # Shortened until no shortcut helps (no time limit: a time-limited simplification would
+    # make the baseline's length depend on how busy the machine is).
+    setup.simplifySolution()
     states = setup.getSolutionPath().getStates()
     path = np.array([[s[0], s[1], s[2]] for s in states])
     path = np.vstack([path, goal])

@@ -71,10 +71,11 @@ def ik_samples(n: int, seed: int = 0, *, shrink: float = 0.0) -> tuple[np.ndarra
     return P, Q
 
 
-def train_ik(n_samples: int = 12000, seed: int = 0) -> IKMixture:
-    """Train the §4.4 mixture (Z slices of RBF networks) on the RX90's analytic kinematics."""
+def train_ik(n_samples: int = 12000, seed: int = 0, map_fn=None) -> IKMixture:
+    """Train the §4.4 mixture (Z slices of RBF networks) on the RX90's analytic kinematics
+    (``map_fn``: fit the slices' networks in parallel, :mod:`kiel_drake.learning.parallel`)."""
     P, Q = ik_samples(n_samples, seed)
-    return IKMixture.fit(P, Q, n_slices=16, n_centres=60, seed=seed)
+    return IKMixture.fit(P, Q, n_slices=16, n_centres=60, seed=seed, map_fn=map_fn)
 
 
 @cache

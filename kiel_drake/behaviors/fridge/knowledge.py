@@ -52,8 +52,12 @@ def load_knowledge(folder: str | Path) -> FridgeKnowledge:
 
 
 def prepare(folder: str | Path, *, seed: int = 0, relearn: bool = False,
-            log: Callable[[str], None] = print) -> FridgeKnowledge:
-    """Load the knowledge from ``folder``, or learn it there (always with ``relearn``)."""
+            log: Callable[[str], None] = print, map_fn=None) -> FridgeKnowledge:
+    """Load the knowledge from ``folder``, or learn it there (always with ``relearn``).
+
+    ``map_fn`` (:mod:`kiel_drake.learning.parallel`, e.g. ``ray_map`` of an evaluation on
+    Ray) fits the independent networks of the HME and of the IK mixture in parallel, as the
+    report trained on its four processors (ch. 4); the result is the serial fit's."""
     folder = Path(folder)
     if not relearn and (folder / HME_FILE).is_file() and (folder / IK_FILE).is_file():
         knowledge = load_knowledge(folder)
@@ -62,13 +66,13 @@ def prepare(folder: str | Path, *, seed: int = 0, relearn: bool = False,
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sequence = calibration.record_calibration(seed=seed)
-    hme = calibration.train_reconstructor(sequence, seed)
+    hme = calibration.train_reconstructor(sequence, seed, map_fn=map_fn)
     hme.save(folder / HME_FILE)
     log(f"calibration: {len(sequence.images)} rendered images, "
         f"{sum(len(p.p1) for p in sequence.pairs)} associations, HME trained "
         f"({time.perf_counter() - t0:.1f} s)")
     t0 = time.perf_counter()
-    mixture = ik.train_ik(seed=seed)
+    mixture = ik.train_ik(seed=seed, map_fn=map_fn)
     mixture.save(folder / IK_FILE)
     log(f"IK mixture trained ({time.perf_counter() - t0:.1f} s)")
     # What is used is what was saved (a round trip through the store).

@@ -27,8 +27,9 @@ from kiel_drake.io import write_text
 from kiel_drake.robot.scenario_edit import scaled_cameras, with_model
 from kiel_drake.robot.station import Scenario
 
-__all__ = ["object_sdf", "model_url", "pool_models", "parking_position", "assign_pool",
-           "placed_pose", "station_scenario", "BODY"]
+__all__ = ["object_sdf", "label_corner_radius", "LABEL_AROUND", "LABEL_THICKNESS",
+           "model_url", "pool_models", "parking_position", "assign_pool", "placed_pose",
+           "station_scenario", "BODY"]
 
 #: Name of the one body (link) of every object model.
 BODY = "body"
@@ -58,9 +59,20 @@ def _collision(name: str, pose: str, geometry: str, resolution: float) -> str:
             f'</geometry>\n        {hydro}\n      </collision>\n')
 
 
+#: Checker patches around a cylinder's label band, and their thickness (m).
+LABEL_AROUND, LABEL_THICKNESS = 12, 0.002
+
+
+def label_corner_radius(kind: ObjectKind) -> float:
+    """Distance of a cylinder's label corners from its axis (m): the patches are flat,
+    tangent to the cylinder, so their corners (SUSAN's) stand out beyond the radius."""
+    w = 2.0 * np.pi * kind.radius / LABEL_AROUND
+    return float(np.hypot(kind.radius + LABEL_THICKNESS, 0.49 * w))
+
+
 def _cylinder_labels(kind: ObjectKind) -> list[str]:
     """Checker patches around the cylinder: 12 around, 3 rows over the label band."""
-    out, n_around, n_rows = [], 12, 3
+    out, n_around, n_rows = [], LABEL_AROUND, 3
     z0, z1 = kind.label
     h = (z1 - z0) / n_rows
     w = 2.0 * np.pi * kind.radius / n_around
@@ -68,10 +80,11 @@ def _cylinder_labels(kind: ObjectKind) -> list[str]:
         for k in range(n_around):
             a = 2.0 * np.pi * (k + 0.5) / n_around
             rgba = kind.label_dark if (r + k) % 2 == 0 else kind.label_bright
-            x, y = (kind.radius + 0.001) * np.cos(a), (kind.radius + 0.001) * np.sin(a)
+            c = kind.radius + 0.5 * LABEL_THICKNESS
+            x, y = c * np.cos(a), c * np.sin(a)
             out.append(_visual(f"label_{r}_{k}", f"{x:.5f} {y:.5f} {z0 + (r + 0.5) * h:.4f} "
-                               f"0 0 {a:.5f}", f"<box><size>0.002 {0.98 * w:.4f} {0.98 * h:.4f}"
-                               "</size></box>", rgba))
+                               f"0 0 {a:.5f}", f"<box><size>{LABEL_THICKNESS} "
+                               f"{0.98 * w:.4f} {0.98 * h:.4f}</size></box>", rgba))
     return out
 
 

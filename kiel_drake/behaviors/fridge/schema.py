@@ -191,6 +191,10 @@ class Navigation:
     #: ``max_sensing`` in all (while the goal is further than 0.16 m).
     sense_every: float = 0.08
     max_sensing: int = 3
+    #: One more sensing move when the hand first comes within this distance of the goal (m;
+    #: 0: none): the goal is refined from near (the far frame of that pair then sees the
+    #: goal's front at about 0.19 m, inside the trained 0.17–0.72 m), before the approach.
+    sense_near: float = 0.19
 
 
 @dataclass
@@ -284,7 +288,7 @@ class FridgeScenario:
                      "hand_length", "hand_clearance", "merge_distance", "guard_distance",
                      "max_holds", "max_path", "final_zone", "min_support",
                      "support_radius",
-                     "arrive_tolerance", "sense_every", "max_sensing"):
+                     "arrive_tolerance", "sense_every", "max_sensing", "sense_near"):
             if getattr(n, name) < 0:
                 raise ScenarioError(f"{where}: field 'navigation.{name}': must be >= 0, got "
                                     f"{getattr(n, name)}")
