@@ -210,9 +210,9 @@ def command_bench(args) -> int:
     bench.check_requirements()
     extra = {}
     if args.behaviour is not None:
-        if bench.name != "faults":
+        if bench.name not in ("faults", "evaluate"):
             raise CommandError(f"--behaviour: not an option of 'bench {bench.name}' (only of "
-                               "'bench faults')")
+                               "'bench faults' and 'bench evaluate')")
         extra["behaviour"] = args.behaviour
     rows = bench.run(seed=args.seed, trials=args.trials or bench.default_trials, log=_log,
                      **extra)
@@ -445,7 +445,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="repetitions / trials (default: the benchmark's)")
     bench.add_argument("--behaviour", default=None, metavar="NAME[,NAME]",
                        help="bench faults: the behaviours (default: every one with camera "
-                       "faults)")
+                       "faults); bench evaluate: the behaviours (default: arrange,fridge)")
     return parser
 
 

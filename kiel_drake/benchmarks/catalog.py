@@ -68,10 +68,13 @@ def _rbf(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     return rbf.run(seed=seed)
 
 
-def _scaling(*, seed: int = 0, trials: int = 8, log=print) -> list[dict]:
+def _scaling(*, seed: int = 0, trials: int = 8, log=print, behaviour: str | None = None
+             ) -> list[dict]:
     from kiel_drake.benchmarks import scaling
 
-    return scaling.run(seed=100 + seed, trials=trials, log=log)
+    names = ([n.strip() for n in behaviour.split(",") if n.strip()] if behaviour
+             else ["arrange", "fridge"])
+    return scaling.run(seed=100 + seed, trials=trials, log=log, behaviours=names)
 
 
 def _sim(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:

@@ -4,8 +4,10 @@ a four-processor workstation; here trials and fits run on Ray).
 For each behaviour (default: arrange and fridge) the same seeds are evaluated with 1 worker
 (in this process) and with 2 workers (a local Ray), knowledge prepared once beforehand.
 Printed per run: wall time of the trials, speedup, the overhead per trial beyond the
-simulation itself (trial time minus the time spent in ``Simulator.AdvanceTo``), the memory
-of one worker, and whether both runs gave the same rows.
+simulation itself (trial time minus the episode's wall time, and minus the baseline
+planner's time where a trial plans one: the fridge's RRT-Connect on the true geometry,
+printed beside it as ``planner_s``), the memory of one worker, and whether both runs gave
+the same rows (timing columns aside).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ def scaling_rows(name: str, *, trials: int = 8, seed: int = 100, out: Path,
                           log=log, progress=True)
         trial = np.array([r.get("trial_s", np.nan) for r in result.rows], dtype=float)
         sim = np.array([r.get("wall_s", np.nan) for r in result.rows], dtype=float)
+        planner = np.array([r.get("rrt_s", 0.0) or 0.0 for r in result.rows], dtype=float)
         same = reference is None or _comparable(result.rows) == _comparable(reference)
         reference = reference or result.rows
         rows.append({
@@ -56,7 +59,8 @@ def scaling_rows(name: str, *, trials: int = 8, seed: int = 100, out: Path,
             "wall_s": round(result.wall_time, 1),
             "trials_wall_s": round(result.wall_time - result.prepare_time, 1),
             "per_trial_s": round(float(np.nanmean(trial)), 2),
-            "overhead_per_trial_s": round(float(np.nanmean(trial - sim)), 3),
+            "overhead_per_trial_s": round(float(np.nanmean(trial - sim - planner)), 3),
+            "planner_s": round(float(np.nanmean(planner)), 2),
             "same_rows_as_1": same,
         })
     base = rows[0]["trials_wall_s"]

@@ -16,7 +16,8 @@ radius (a can of 30 mm) — and its position comes from the points alone:
    goal's points lay 15 mm too near the camera seen from 0.35 m, 4 mm from 0.26 m), so the
    nearer view refines the estimate instead of being averaged with the far one;
 4. the axis: the group's lateral centre (across the viewing direction — the nearest
-   camera's, else world +x) is the median of the points' lateral positions; each point at
+   camera's, else world +x) is the middle of the points' lateral extent (the visible arc is
+   symmetric about the line of sight to the axis); each point at
    lateral offset ℓ from it on a circle of radius r lies √(r² − ℓ²) in front of the axis,
    so the axis depth is the median of (point depth + √(r² − ℓ²)). This rests on the
    geometry alone, not on how the visible corners spread over the face (assuming them
@@ -119,7 +120,10 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     view = view / max(float(np.linalg.norm(view)), 1e-9)
     across = np.array([-view[1], view[0]])
     lateral, depth = group @ across, group @ view
-    centre_lateral = float(np.median(lateral))
+    # The visible arc is symmetric about the line from the eye to the axis, however unevenly
+    # the corners fall on it: the middle of its extent (5th-95th percentile, robust to a
+    # stray point), not the median, is the axis's lateral position.
+    centre_lateral = 0.5 * float(np.sum(np.percentile(lateral, [5.0, 95.0])))
     ahead = np.sqrt(np.clip(radius**2 - (lateral - centre_lateral) ** 2, 0.0, None))
     centre = centre_lateral * across + float(np.median(depth + ahead)) * view
     spread = float(np.median(np.abs(np.linalg.norm(group - centre, axis=1) - radius)))

@@ -123,8 +123,15 @@ def detect_obstacles(
     susan_t: float = 18.0,
     max_corners: int = 300,
     depth_range: tuple[float, float] = (0.12, 0.8),
+    baseline_scale: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Corners in ``near``, their flow into ``far`` (camera 50 mm back), HME → 3D (§4.3).
+
+    ``baseline_scale``: the back-off of this pair over the one the HME was trained for. The
+    pair of a scene seen with back-off b' is the pair of the scene scaled by b/b' seen with
+    back-off b (the camera moves along its axis; the image of a scaled scene from a scaled
+    distance is the same image), so the HME's points times b'/b are this scene's: exact for
+    any camera model, distortion included. ``depth_range`` applies after the scaling.
 
     Returns (corners in ``near`` (N, 2), points in the far camera frame (M, 3), points in the
     world (M, 3)); empty arrays when no corner is seen or tracked.
@@ -138,7 +145,7 @@ def detect_obstacles(
     p1, p2, ok = track_points(near, far, corners)
     if not ok.any():
         return corners, empty, empty
-    xyz = hme.reconstruct(p1[ok], p2[ok])
+    xyz = hme.reconstruct(p1[ok], p2[ok]) * float(baseline_scale)
     good = np.all(np.isfinite(xyz), axis=1) & (xyz[:, 2] > depth_range[0]) & (
         xyz[:, 2] < depth_range[1])
     xyz = xyz[good]
@@ -160,7 +167,12 @@ class ObstacleDetector(LeafSystem):
     kinematics of the measured joints, ``camera_pose(q)``) are compared with the last key
     image: if the camera now stands ``step`` m behind it along its optical axis (within
     ``tolerance``), the pair is reconstructed and the world points appended; the current
-    image becomes the new key image either way.
+    image becomes the new key image either way. A shorter back-off, from ``near_step`` up to
+    ``step`` (the low look of :class:`RBFNavigator` at obstacles too near for the trained
+    range, or a back-off the workspace's edge cut short), is a pair too: every pair is
+    reconstructed with the HME's points scaled by the measured back-off over ``step``
+    (:func:`detect_obstacles`); of a shorter pair only the points within ``near_max_depth``
+    are kept (its flow is smaller, its far points less certain).
     """
 
     def __init__(
@@ -169,6 +181,8 @@ class ObstacleDetector(LeafSystem):
         camera_pose: Callable[[np.ndarray], RigidTransform],
         *,
         step: float = 0.05,
+        near_step: float = 0.0,
+        near_max_depth: float = 0.2,
         tolerance: float = 0.004,
         period: float = 0.1,
         offset: float = 0.02,
@@ -182,6 +196,7 @@ class ObstacleDetector(LeafSystem):
             raise TypeError("camera_pose must be callable q -> RigidTransform")
         self._hme, self._camera_pose = hme, camera_pose
         self._step, self._tol, self._rest = float(step), float(tolerance), float(rest_speed)
+        self._near_step, self._near_max = float(near_step), float(near_max_depth)
         self._susan_t = float(susan_t)
         self.DeclareAbstractInputPort("grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
         self.DeclareVectorInputPort("rx90.state", 12)
@@ -195,19 +210,28 @@ class ObstacleDetector(LeafSystem):
             return
         obs: ObstacleObservation = context.get_abstract_state(self._obs).get_value()
         X_WC = self._camera_pose(np.asarray(x[:6]))
-        backed_off = False
+        backed_off, near_pair, back = False, False, 0.0
         if obs.key_pose is not None:
             d = obs.key_pose.inverse().multiply(X_WC.translation())  # in the key camera frame
             angle = (obs.key_pose.rotation().inverse() @ X_WC.rotation()).ToAngleAxis().angle()
-            backed_off = bool(np.hypot(d[0], d[1]) < self._tol
-                              and abs(-d[2] - self._step) < self._tol and angle < 0.01)
+            back = float(-d[2])
+            along = bool(np.hypot(d[0], d[1]) < self._tol and angle < 0.01)
+            backed_off = along and abs(back - self._step) < self._tol
+            # A shorter back-off along the axis (the low look's, or one the workspace's
+            # edge cut short) is a pair too: its points are scaled by the back-off.
+            near_pair = bool(along and not backed_off and self._near_step > 0
+                             and self._near_step - self._tol <= back < self._step)
+            backed_off = backed_off or near_pair
             if not backed_off and np.linalg.norm(d) < 1e-3:
                 return  # the same pose: keep the older key image (and render no new one)
         image = np.array(self.get_input_port(0).Eval(context), copy=True)
         new = replace(obs, key_image=image, key_pose=X_WC)
         if backed_off:
-            corners, cam, world = detect_obstacles(obs.key_image, image, self._hme, X_WC,
-                                                   susan_t=self._susan_t)
+            corners, cam, world = detect_obstacles(
+                obs.key_image, image, self._hme, X_WC, susan_t=self._susan_t,
+                baseline_scale=back / self._step,
+                depth_range=(0.12 * back / self._step,
+                             self._near_max if near_pair else 0.8))
             new = replace(new, points=np.vstack([obs.points, world]), n_pairs=obs.n_pairs + 1,
                           corners=corners, camera_points=cam,
                           viewpoints=np.vstack([obs.viewpoints, np.tile(
@@ -325,7 +349,12 @@ class RBFNavigator(LeafSystem):
     is an outlier and adds no repeller; ``sense_near`` — once, when the hand first comes
     within this distance of the goal, one more sensing move (§4.5: the goal G is seen with
     the obstacles, Fig. 26; the depth error of flow grows with the distance, so the goal is
-    refined from near before the approach; 0: off).
+    refined from near before the approach; 0: off); ``low_look`` — before the first look,
+    a *low look*: the hand goes ``low_retreat`` back and down by ``low_look``, inside
+    ``bounds`` (the camera stands 70 mm above the tool and sees ±37.5°,
+    so the labels of obstacles just ahead are below its view), backs off only ``near_step``
+    (the detector scales the HME's points by the back-off: obstacles 6–17 cm away fall in
+    the trained range) and returns (0: off).
 
     **State**: the status and the navigator's
     :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
@@ -367,6 +396,9 @@ class RBFNavigator(LeafSystem):
         min_support: int = 0,
         support_radius: float = 0.03,
         sense_near: float = 0.0,
+        low_look: float = 0.0,
+        near_step: float = 0.025,
+        low_retreat: float = 0.05,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -411,6 +443,14 @@ class RBFNavigator(LeafSystem):
         if not (np.isfinite(sense_near) and sense_near >= 0):
             raise ValueError(f"sense_near must be a finite number >= 0, got {sense_near!r}")
         self._sense_near = float(sense_near)
+        if not (np.isfinite(low_look) and low_look >= 0):
+            raise ValueError(f"low_look must be a finite number >= 0, got {low_look!r}")
+        if not (np.isfinite(near_step) and near_step > 0):
+            raise ValueError(f"near_step must be a positive number, got {near_step!r}")
+        self._low_look, self._near_step = float(low_look), float(near_step)
+        if not (np.isfinite(low_retreat) and low_retreat >= 0):
+            raise ValueError(f"low_retreat must be a finite number >= 0, got {low_retreat!r}")
+        self._low_retreat = float(low_retreat)
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -525,8 +565,35 @@ class RBFNavigator(LeafSystem):
         new = replace(s, goal=goal)
         phase = s.phase
         back = s.anchor - self._sense_step * APPROACH_AXIS
+        if self._bounds is not None:  # never out of the trained workspace (pair then missed)
+            back = np.maximum(back, self._bounds[0])
+        low = s.anchor - [self._low_retreat, 0.0, self._low_look]
+        if self._bounds is not None:  # the near pair's back-off stays inside too
+            low = np.maximum(low, self._bounds[0] + [self._near_step, 0.0, 0.0])
         if phase == "start":
-            new = replace(new, phase="sense_hold", t_phase=t)
+            first = "low_down" if self._low_look > 0 else "sense_hold"
+            new = replace(new, phase=first, t_phase=t)
+        elif phase == "low_down":
+            # Repair (low look): down to where the labels of near obstacles are in view.
+            new = replace(new, target=self._ramp(s.target, low))
+            if np.linalg.norm(P - low) < 0.003 and at_rest:
+                new = replace(new, phase="low_hold", t_phase=t)
+        elif phase == "low_hold":
+            if at_rest and t - s.t_phase >= self._settle:
+                new = replace(new, phase="low_back", target=low - self._near_step * APPROACH_AXIS,
+                              t_phase=t, pairs_seen=obs.n_pairs)
+        elif phase == "low_back":
+            there = low - self._near_step * APPROACH_AXIS
+            if obs.n_pairs > s.pairs_seen or t - s.t_phase > 4.0 or (
+                    at_rest and np.allclose(s.target, there) and t - s.t_phase > 1.5):
+                message = s.message + ("low look missed; " if obs.n_pairs == s.pairs_seen
+                                       else "")
+                new = replace(new, seen=self._observe(nav, obs, s.seen, goal),
+                              phase="low_return", t_phase=t, message=message)
+        elif phase == "low_return":
+            new = replace(new, target=self._ramp(s.target, s.anchor))
+            if np.linalg.norm(P - s.anchor) < 0.003 and at_rest:
+                new = replace(new, phase="sense_hold", t_phase=t)
         elif phase == "sense_hold":
             # Rest at the anchor long enough for the detector to take the key image.
             if at_rest and t - s.t_phase >= self._settle:
@@ -534,7 +601,10 @@ class RBFNavigator(LeafSystem):
                               pairs_seen=obs.n_pairs)
         elif phase == "sense_back":
             new = replace(new, target=self._ramp(s.target, back))
-            if obs.n_pairs > s.pairs_seen or t - s.t_phase > 4.0:
+            # The pair comes with the first rest there; at rest 1.5 s without one it is missed
+            # (a camera moved sideways or turned beyond the detector's tolerance).
+            if obs.n_pairs > s.pairs_seen or t - s.t_phase > 4.0 or (
+                    at_rest and np.allclose(new.target, back) and t - s.t_phase > 1.5):
                 message = s.message + ("sensing pair missed; " if obs.n_pairs == s.pairs_seen
                                        else "")
                 new = replace(new, seen=self._observe(nav, obs, s.seen, goal), phase="return",

@@ -107,6 +107,9 @@ navigation:
   sense_every: 0.08
   max_sensing: 3
   sense_near: 0.19
+  low_look: 0.06
+  low_retreat: 0.05
+  near_step: 0.025
 
 # Random layouts of `kiel-drake evaluate fridge` (generator `flanking`: an obstacle on each
 # side in front of the goal, flanking the way in; `blocked`: one within 3 cm of the line from

@@ -128,14 +128,13 @@ def _fake_result(scenario):
 def test_closed_loop_reaches_the_goal_past_an_obstacle_on_the_way_in(knowledge):
     """A blocked layout (``evaluate fridge --layouts blocked``, seed 102: a can 1.6 cm
     beside the straight line from the start to the goal, checked feasible on the true
-    geometry): the loop — the obstacles from the camera only — reaches the goal within 1 cm
-    without touching anything (signed distances every plant step). The goal is given here
-    (``goal.source: given``): this asserts the navigation; the goal from the camera is off
-    by 8–20 mm in depth today (measured by ``kiel-drake evaluate fridge``, issue #14).
+    geometry): the loop — the obstacles *and the goal* from the camera only — reaches the
+    goal within 1 cm without touching anything (signed distances every plant step).
     Small camera; the lift is cut short (the grasp is what is asserted)."""
     scenario = entry.with_layouts(fridge.load_fridge_scenario(None, [
-        "camera_supersample=1", "navigation.max_time=20.0", "navigation.lift_step=0.003",
-        "goal.source=given"]), "blocked")
+        "camera_supersample=1", "navigation.max_time=22.0", "navigation.lift_step=0.003"]),
+        "blocked")
+    assert scenario.goal.source == "camera"
     arrangement, _, plan = entry.feasible_arrangement(scenario, 102)
     assert plan.found
     assert np.abs(scene.line_offsets(scenario, arrangement)).min() <= 0.03

@@ -371,3 +371,41 @@ def test_obstacle_detector_state_lives_in_the_context(rendered_hme, fridge_image
         assert other.n_pairs == first.n_pairs
         assert np.array_equal(other.points, first.points)
         assert np.array_equal(other.first_corners, first.first_corners)
+
+
+def test_obstacle_detector_takes_a_short_back_off_scaled_and_refuses_a_sideways_one(
+        rendered_hme):
+    """The low look's pair (25 mm back instead of the trained 50 mm) is reconstructed with
+    the HME's points scaled by the back-off (the image pair of a scene seen with back-off b'
+    is that of the scene scaled by b/b' seen with b): its points lie on the objects' fronts
+    as a 50 mm pair's do. A pair with the camera 1 cm sideways is no pair."""
+    scenario = scene.load_fridge_scenario()
+    arrangement = scene.scenario_arrangement(scenario)
+    renderer = fcal.KinematicRenderer(scenario=objects.station_scenario(scenario, arrangement))
+    low = np.asarray(arrangement.start) - [0.0, 0.0, 0.03]
+    objs = np.array([[p.x, p.y] for p in (arrangement.goal, *arrangement.obstacles)])
+
+    def observe(back):
+        q_near, q_far = fik.analytic_ik(low), fik.analytic_ik(low - back)
+        builder = DiagramBuilder()
+        source = builder.AddSystem(_ScriptedHandCamera(
+            renderer.image(q_near), renderer.image(q_far), q_near, q_far))
+        detector = builder.AddSystem(ObstacleDetector(
+            rendered_hme, fcal.camera_pose, near_step=0.025, near_max_depth=0.45))
+        builder.Connect(source.GetOutputPort("grey_image"), detector.GetInputPort("grey_image"))
+        builder.Connect(source.GetOutputPort("rx90.state"), detector.GetInputPort("rx90.state"))
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        simulator.Initialize()
+        simulator.AdvanceTo(1.0)
+        return detector.GetOutputPort("obstacles").Eval(
+            detector.GetMyContextFromRoot(simulator.get_context()))
+
+    for back in ([0.05, 0.0, 0.0], [0.025, 0.0, 0.0]):
+        obs = observe(np.array(back))
+        assert obs.n_pairs == 1 and obs.points.shape[0] > 10, back
+        # Each point's distance from the nearest object's axis: the objects' radii (30-33 mm)
+        # within the reconstruction's scatter, not scaled by 2 (unscaled: about twice as far).
+        r = np.min(np.linalg.norm(obs.points[:, None, :2] - objs[None], axis=2), axis=1)
+        assert np.median(r) < 0.05, (back, np.median(r))
+    assert observe(np.array([0.05, 0.01, 0.0])).n_pairs == 0

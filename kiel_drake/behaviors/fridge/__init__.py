@@ -53,14 +53,20 @@ repellers at null vectors — and adds what the report's text leaves open:
   lone points; one 3.5 cm from the pre-goal kept the hand from it).
 * *The last centimetres*: within ``final_zone`` of the pre-goal no virtual repellers, and a
   straight step to it when the guard allows.
-* *Sensing before the first move* and after every ``sense_every`` m (``max_sensing``).
+* *Sensing before the first move* and after every ``sense_every`` m (``max_sensing``), and
+  *a last look from near* (``sense_near``, 0.19 m from the goal) before the approach.
 * *Grasp only at the pre-goal*: the approach begins only with the measured hand within
   ``arrive_tolerance`` of the pre-goal.
 * *The goal from the camera* (``goal.source: camera``; Fig. 26 reconstructs the points of
   G): the task names the object (the one nearest ``goal.hint``), its axis comes from the
   reconstructed points (:class:`~kiel_drake.systems.navigation.GoalEstimator`), refined
-  with every sensing pair and held from the straight approach on. ``given`` feeds the
-  true position (the report's known goal).
+  with every sensing pair — from the nearest view's points only, since the flow's depth
+  error grows with the distance — and held from the straight approach on. ``given`` feeds
+  the true position (the report's known goal).
+* *Known blind zone*: the camera stands about 70 mm above the tool and its HME is trained
+  for points 0.17–0.72 m from the far camera; an obstacle within about 0.16 m ahead of the
+  hand's start is seen only by its top rim, or not at all, and is not avoided (blocked
+  layouts with the blocker 10–16 cm ahead; issue #14).
 * *A guard and a clear stop*: no field step brings the hand nearer than ``guard_distance``
   to a seen point; after ``max_holds`` refused steps or ``max_path`` m of path the hand
   stops (phase ``stopped``) with a message, instead of pushing on into an obstacle.

@@ -183,7 +183,8 @@ class FridgeTrials:
     def run_trial(self, seed: int) -> dict[str, Any]:
         arrangement, draw, plan = feasible_arrangement(self.scenario, seed)
         row = trial_row(self.scenario, self.loop.run(arrangement, seed=seed))
-        geometry = TrueGeometry(self.scenario, arrangement)
+        # The planning geometry's clearances are true signed distances (its padding added back).
+        geometry = plan.geometry or TrueGeometry(self.scenario, arrangement)
         row.update({"layout": self.scenario.layouts.generator, "draw": draw,
                     "rrt_length": plan.length,
                     "rrt_clearance_mm": 1000.0 * geometry.path_clearance(plan.path, 0.01),

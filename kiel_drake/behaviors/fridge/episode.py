@@ -87,7 +87,9 @@ class FridgeLoop:
             0, noise_std=0.0, supersample=int(scenario.camera_supersample)))
         self._noise = builder.AddNamedSystem("noise", SeededImageNoise(nav.noise_std))
         self._detector = builder.AddNamedSystem(
-            "detector", ObstacleDetector(knowledge.hme, calibration.camera_pose))
+            "detector", ObstacleDetector(
+                knowledge.hme, calibration.camera_pose,
+                near_step=nav.near_step if nav.repairs and nav.low_look > 0 else 0.0))
         # The field's goal is replaced at every update by the pre-goal of the task goal.
         repairs = bool(nav.repairs)
         margin = scene.WORKSPACE_MARGIN
@@ -107,7 +109,8 @@ class FridgeLoop:
                      final_zone=nav.final_zone, min_support=int(nav.min_support),
                      support_radius=nav.support_radius,
                      sense_every=nav.sense_every, max_sensing=int(nav.max_sensing),
-                     sense_near=nav.sense_near,
+                     sense_near=nav.sense_near, low_look=nav.low_look,
+                     near_step=nav.near_step, low_retreat=nav.low_retreat,
                      ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
             navigator, tcp_position, approach=nav.approach, bounds=room,

@@ -23,7 +23,7 @@ straight approach free with the padding and a path found.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.multibody.parsing import ModelDirectives, ProcessModelDirectives
@@ -123,12 +123,14 @@ class TrueGeometry:
 
 @dataclass(frozen=True)
 class PlannedPath:
-    """A path of the tool centre point from the start to the goal (None if not found)."""
+    """A path of the tool centre point from the start to the goal (None if not found), and
+    the geometry it was planned on (reused to measure it: building one costs a checker)."""
 
     path: np.ndarray | None
     length: float
     plan_time: float
     message: str = ""
+    geometry: TrueGeometry | None = None
 
     @property
     def found(self) -> bool:
@@ -197,5 +199,6 @@ def check_feasible(scenario: FridgeScenario, arrangement: Arrangement, *,
                    seed: int = 0) -> PlannedPath:
     """Plan on the true geometry with ``padding``; ``found`` tells whether the layout is
     feasible (a collision-free path for the arm exists)."""
-    return plan_rrt_connect(TrueGeometry(scenario, arrangement, padding=padding),
-                            time_limit=time_limit, seed=seed)
+    geometry = TrueGeometry(scenario, arrangement, padding=padding)
+    plan = plan_rrt_connect(geometry, time_limit=time_limit, seed=seed)
+    return replace(plan, geometry=geometry)

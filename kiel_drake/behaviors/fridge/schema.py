@@ -195,6 +195,12 @@ class Navigation:
     #: 0: none): the goal is refined from near (the far frame of that pair then sees the
     #: goal's front at about 0.19 m, inside the trained 0.17–0.72 m), before the approach.
     sense_near: float = 0.19
+    #: The low look before the first one: the tool centre goes ``low_retreat`` back and
+    #: ``low_look`` down (m, inside the trained workspace) and backs off only ``near_step``
+    #: (m), so that obstacles just ahead of the start are seen (0: no low look).
+    low_look: float = 0.06
+    low_retreat: float = 0.05
+    near_step: float = 0.025
 
 
 @dataclass
@@ -288,7 +294,8 @@ class FridgeScenario:
                      "hand_length", "hand_clearance", "merge_distance", "guard_distance",
                      "max_holds", "max_path", "final_zone", "min_support",
                      "support_radius",
-                     "arrive_tolerance", "sense_every", "max_sensing", "sense_near"):
+                     "arrive_tolerance", "sense_every", "max_sensing", "sense_near",
+                     "low_look", "low_retreat", "near_step"):
             if getattr(n, name) < 0:
                 raise ScenarioError(f"{where}: field 'navigation.{name}': must be >= 0, got "
                                     f"{getattr(n, name)}")
