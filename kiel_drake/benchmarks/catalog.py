@@ -77,6 +77,12 @@ def _scaling(*, seed: int = 0, trials: int = 8, log=print, behaviour: str | None
     return scaling.run(seed=100 + seed, trials=trials, log=log, behaviours=names)
 
 
+def _navigation(*, seed: int = 0, trials: int = 10, log=print) -> list[dict]:
+    from kiel_drake.benchmarks import navigation
+
+    return navigation.run(seed=100 + seed, trials=trials, log=log)
+
+
 def _sim(*, seed: int = 0, trials: int = 1, log=print) -> list[dict]:
     from kiel_drake.behaviors.description import format_table
     from kiel_drake.benchmarks import sim
@@ -118,6 +124,9 @@ _STAGES = (
               run=_tracking),
     Benchmark(name="evaluate", summary="evaluation wall time with 1 and 2 workers (arrange, "
               "fridge): speedup, overhead per trial, memory", run=_scaling, default_trials=8),
+    Benchmark(name="navigation", summary="refrigerator: navigator with the additions, the "
+              "report's field as printed and RRT-Connect on the true geometry, on the same "
+              "flanking/blocked/cluttered layouts", run=_navigation, default_trials=10),
     Benchmark(name="faults", summary="closed loops under camera faults (--behaviour NAME): success, declared success, false successes/failures", run=lambda **kw: importlib.import_module("kiel_drake.benchmarks.faults").run(**kw), default_trials=10),  # noqa: E501
 )
 
