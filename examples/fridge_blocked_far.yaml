@@ -1,11 +1,12 @@
-# A layout with an obstacle near the way in (kept for the navigation issue #14): the bottle
-# stands 14 cm from the start and 3.4 cm beside the straight line from the start to the
-# pre-goal. Before the package (commit 15fd488, `BLOCKED_LAYOUTS["far"]`) the report's field
-# kept 19.5 mm clearance here but was caught in a local minimum (9 virtual repellers, path
-# 2.3x the straight line, goal not reached in 30 s). Layered over models/scenarios/fridge.yaml:
+# A layout with an obstacle on the way in (issue #14): the hand starts at the right, the
+# goal stands left of the middle, and a bottle stands 10 cm ahead of the start, 1 cm beside
+# the straight line from the start to the goal, where the camera (70 mm above the tool)
+# sees it only with the low look. Feasible on the true geometry (OMPL RRT-Connect). The
+# earlier version of this file put the bottle where the hand at the pre-goal touched it.
+# Layered over models/scenarios/fridge.yaml:
 #   kiel-drake run fridge --scenario examples/fridge_blocked_far.yaml
-goal: {kind: goal_can, position: [0.87, 0.10], hint: [0.85, 0.10]}
+goal: {kind: goal_can, position: [0.87, 0.05], hint: [0.85, 0.05]}
 obstacles:
-- {kind: can, position: [0.80, -0.20]}
-- {kind: bottle, position: [0.71, 0.04]}
-start: [0.56, 0.0, 0.375]
+- {kind: can, position: [0.82, 0.22]}
+- {kind: bottle, position: [0.66, -0.06]}
+start: [0.56, -0.10, 0.375]

@@ -354,7 +354,8 @@ class RBFNavigator(LeafSystem):
     ``bounds`` (the camera stands 70 mm above the tool and sees ±37.5°,
     so the labels of obstacles just ahead are below its view), backs off only ``near_step``
     (the detector scales the HME's points by the back-off: obstacles 6–17 cm away fall in
-    the trained range) and returns (0: off).
+    the trained range) and returns (0: off); ``reachable`` (position → bool, e.g. the IK
+    mixture's ``contains``) pulls the low look towards the start where the arm cannot go.
 
     **State**: the status and the navigator's
     :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
@@ -399,6 +400,7 @@ class RBFNavigator(LeafSystem):
         low_look: float = 0.0,
         near_step: float = 0.025,
         low_retreat: float = 0.05,
+        reachable: Callable[[np.ndarray], bool] | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -451,6 +453,9 @@ class RBFNavigator(LeafSystem):
         if not (np.isfinite(low_retreat) and low_retreat >= 0):
             raise ValueError(f"low_retreat must be a finite number >= 0, got {low_retreat!r}")
         self._low_retreat = float(low_retreat)
+        if reachable is not None and not callable(reachable):
+            raise TypeError("reachable must be callable position -> bool")
+        self._reachable = reachable
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -568,15 +573,23 @@ class RBFNavigator(LeafSystem):
         if self._bounds is not None:  # never out of the trained workspace (pair then missed)
             back = np.maximum(back, self._bounds[0])
         low = s.anchor - [self._low_retreat, 0.0, self._low_look]
-        if self._bounds is not None:  # the near pair's back-off stays inside too
+        if self._bounds is not None:  # the near pair's back-off stays inside
             low = np.maximum(low, self._bounds[0] + [self._near_step, 0.0, 0.0])
+        if self._reachable is not None:  # ... and where the arm's IK reaches (a hull)
+            for f in (1.0, 0.75, 0.5, 0.25, 0.0):
+                p = s.anchor + f * (low - s.anchor)
+                if all(self._reachable(q) for q in (p, p - self._near_step * APPROACH_AXIS)):
+                    low = p
+                    break
         if phase == "start":
             first = "low_down" if self._low_look > 0 else "sense_hold"
             new = replace(new, phase=first, t_phase=t)
         elif phase == "low_down":
             # Repair (low look): down to where the labels of near obstacles are in view.
             new = replace(new, target=self._ramp(s.target, low))
-            if np.linalg.norm(P - low) < 0.003 and at_rest:
+            # Commanded there and at rest (the learned IK's error may keep the measured hand
+            # a few mm off a target that is not where it started).
+            if np.allclose(new.target, low) and at_rest:
                 new = replace(new, phase="low_hold", t_phase=t)
         elif phase == "low_hold":
             if at_rest and t - s.t_phase >= self._settle:
@@ -592,7 +605,7 @@ class RBFNavigator(LeafSystem):
                               phase="low_return", t_phase=t, message=message)
         elif phase == "low_return":
             new = replace(new, target=self._ramp(s.target, s.anchor))
-            if np.linalg.norm(P - s.anchor) < 0.003 and at_rest:
+            if np.allclose(new.target, s.anchor) and at_rest:
                 new = replace(new, phase="sense_hold", t_phase=t)
         elif phase == "sense_hold":
             # Rest at the anchor long enough for the detector to take the key image.

@@ -19,7 +19,7 @@ from kiel_drake.learning.hme import HMEReconstructor
 from kiel_drake.learning.ik_mixture import IKMixture
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "fridge_three_obstacles.yaml"
-SHORT = ["navigation.max_time=3.0", "camera_supersample=1"]
+SHORT = ["navigation.max_time=5.0", "camera_supersample=1"]
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_episodes_in_a_row_equal_each_alone_and_the_example_runs(scenario, knowl
         assert pose.shift_mm < 1.0 and pose.tilt_deg < 1.0
         assert abs(pose.z - scenario.shelf.top) < 0.002
     assert first.observation.n_pairs >= 1 and first.obstacle_points > 20
-    assert first.repellers > 10 and first.phase == "navigate" and first.sim_time == 3.0
+    assert first.repellers > 10 and first.phase == "navigate" and first.sim_time == 5.0
     assert first.min_clearance_mm > 0
     # The figures are drawn from what ran: Fig. 26 outlines the four objects placed.
     files = fridge.write_figures(tmp_path, scenario, first)

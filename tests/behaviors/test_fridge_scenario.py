@@ -30,6 +30,12 @@ def test_blocked_examples_put_an_obstacle_near_the_way_in(name):
     scenario = fridge.load_fridge_scenario(EXAMPLE.parent / f"{name}.yaml")
     a = fridge.scenario_arrangement(scenario)
     assert min(abs(o) for o in scene.line_offsets(scenario, a)) < 0.06
+    # ... and the arm can get there at all (checked on the true geometry, as the layouts).
+    from kiel_drake.behaviors.fridge.entry import FEASIBILITY_PADDING
+    from kiel_drake.behaviors.fridge.feasibility import check_feasible
+
+    plan = check_feasible(scenario, a, padding=FEASIBILITY_PADDING)
+    assert plan.found, plan.message
 
 
 def test_example_has_three_obstacles_of_three_kinds():

@@ -111,6 +111,7 @@ class FridgeLoop:
                      sense_every=nav.sense_every, max_sensing=int(nav.max_sensing),
                      sense_near=nav.sense_near, low_look=nav.low_look,
                      near_step=nav.near_step, low_retreat=nav.low_retreat,
+                     reachable=lambda p: bool(knowledge.ik.contains(p)),
                      ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
             navigator, tcp_position, approach=nav.approach, bounds=room,
