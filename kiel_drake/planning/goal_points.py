@@ -15,7 +15,11 @@ radius (a can of 30 mm) — and its position comes from the points alone:
    error of a flow reconstruction grows with the range (measured on flanking scenes: the
    goal's points lay 15 mm too near the camera seen from 0.35 m, 4 mm from 0.26 m), so the
    nearer view refines the estimate instead of being averaged with the far one;
-4. the axis: the group's lateral centre (across the viewing direction — the nearest
+4. only the goal's own face is kept: the points no deeper (along the viewing direction)
+   than the group's front (10th percentile) plus the radius and ``depth_margin`` — in
+   clutter an object standing behind the goal chained its points to the goal's group and
+   pulled the axis back by 11–48 mm (4 of 40 cluttered trials);
+5. the axis: the group's lateral centre (across the viewing direction — the nearest
    camera's, else world +x) is the middle of the points' lateral extent (the visible arc is
    symmetric about the line of sight to the axis); each point at
    lateral offset ℓ from it on a circle of radius r lies √(r² − ℓ²) in front of the axis,
@@ -55,8 +59,8 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
                   viewpoint: np.ndarray | None = None, z_band: tuple[float, float] | None = None,
                   cluster_distance: float = 0.04, max_hint_distance: float = 0.12,
                   min_points: int = 6,
-                  viewpoints: np.ndarray | None = None, near_band: float = 0.01
-                  ) -> GoalEstimate:
+                  viewpoints: np.ndarray | None = None, near_band: float = 0.01,
+                  depth_margin: float = 0.01) -> GoalEstimate:
     """Axis of the object nearest ``hint`` (x, y) from the world ``points`` (k, 3).
 
     Parameters
@@ -119,6 +123,14 @@ def estimate_goal(points: np.ndarray, hint: np.ndarray, radius: float, *,
     view = med - eye if eye is not None else np.array([1.0, 0.0])
     view = view / max(float(np.linalg.norm(view)), 1e-9)
     across = np.array([-view[1], view[0]])
+    # Only the goal's own face: the points no deeper than its front plus its radius (and the
+    # reconstruction's scatter) — an object standing behind it, whose points the grouping
+    # may have chained to the goal's, lies deeper.
+    depth = group @ view
+    front = float(np.percentile(depth, 10.0))
+    face = depth <= front + radius + depth_margin
+    if face.sum() >= min_points:
+        group = group[face]
     lateral, depth = group @ across, group @ view
     # The visible arc is symmetric about the line from the eye to the axis, however unevenly
     # the corners fall on it: the middle of its extent (5th-95th percentile, robust to a
