@@ -63,10 +63,14 @@ repellers at null vectors — and adds what the report's text leaves open:
   with every sensing pair — from the nearest view's points only, since the flow's depth
   error grows with the distance — and held from the straight approach on. ``given`` feeds
   the true position (the report's known goal).
-* *Known blind zone*: the camera stands about 70 mm above the tool and its HME is trained
-  for points 0.17–0.72 m from the far camera; an obstacle within about 0.16 m ahead of the
-  hand's start is seen only by its top rim, or not at all, and is not avoided (blocked
-  layouts with the blocker 10–16 cm ahead; issue #14).
+* *A low look first* (``low_look``, ``low_retreat``, ``near_step``): the camera stands about
+  70 mm above the tool and its HME is trained for points 0.17–0.72 m from the far camera,
+  so an obstacle 10–16 cm ahead of the start was seen by its top rim only, or not at all
+  (blocked layouts: 4/10 reached). Before the first look the hand goes 5 cm back and 6 cm
+  down and backs off only 25 mm; the detector scales that pair's points by the back-off
+  (:func:`~kiel_drake.systems.navigation.detect_obstacles`).
+* *The goal's own face only*: the goal's points no deeper than its front plus its radius
+  (an object behind it chained its points to the goal's in clutter).
 * *A guard and a clear stop*: no field step brings the hand nearer than ``guard_distance``
   to a seen point; after ``max_holds`` refused steps or ``max_path`` m of path the hand
   stops (phase ``stopped``) with a message, instead of pushing on into an obstacle.
