@@ -12,7 +12,6 @@ the same rows (timing columns aside).
 
 from __future__ import annotations
 
-import resource
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -61,13 +60,14 @@ def scaling_rows(name: str, *, trials: int = 8, seed: int = 100, out: Path,
             "per_trial_s": round(float(np.nanmean(trial)), 2),
             "overhead_per_trial_s": round(float(np.nanmean(trial - sim - planner)), 3),
             "planner_s": round(float(np.nanmean(planner)), 2),
+            # the peak resident memory of a process that ran trials (the driver for 1 worker)
+            "worker_memory_mb": round(max((float(r.get("worker_mb") or 0.0)
+                                           for r in result.rows), default=0.0)),
             "same_rows_as_1": same,
         })
     base = rows[0]["trials_wall_s"]
     for row in rows:
         row["speedup"] = round(base / row["trials_wall_s"], 2) if row["trials_wall_s"] else 0
-    rows[0]["worker_memory_mb"] = round(
-        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 0)
     return rows
 
 

@@ -135,6 +135,7 @@ class _TrialWorker:
         row = {"seed": int(seed), **self._runner.run_trial(int(seed))}
         row["trial_s"] = time.perf_counter() - start
         row["worker"] = self._name
+        row["worker_mb"] = self.memory_mb()
         return row
 
     def memory_mb(self) -> float:

@@ -12,6 +12,7 @@ finish (:mod:`.results`); ``resume`` skips the seeds already there.
 from __future__ import annotations
 
 import json
+import resource
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -32,8 +33,9 @@ from kiel_drake.evaluation.summary import (
 
 __all__ = ["EvaluationResult", "evaluate", "TIMING_COLUMNS"]
 
-#: Columns that differ between runs of the same trial (wall-clock timings, where it ran).
-TIMING_COLUMNS = ("wall_s", "trial_s", "reset_s", "rrt_s", "worker", "retried")
+#: Columns that differ between runs of the same trial (wall-clock timings, where it ran and
+#: the peak memory of the process that ran it, MB).
+TIMING_COLUMNS = ("wall_s", "trial_s", "reset_s", "rrt_s", "worker", "worker_mb", "retried")
 #: A behaviour reports ``declared_success`` (what it said of itself) beside ``success``
 #: (ground truth); neither may contradict the other.
 HONESTY_METRICS = (
@@ -70,6 +72,7 @@ def _local_trials(behaviour: Behaviour, scenario: Any, knowledge: Any, seeds: Se
         row = {"seed": int(seed), **runner.run_trial(int(seed))}
         row["trial_s"] = time.perf_counter() - start
         row["worker"] = "local"
+        row["worker_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         yield row
 
 
