@@ -201,6 +201,7 @@ def run(scenes: list[str] | None = None, *, seed: int = 0,
     if unknown:
         raise ValueError(f"unknown scene(s) {', '.join(unknown)} (known: {', '.join(known)})")
     folder = Path(knowledge)
+    folder.mkdir(parents=True, exist_ok=True)
     rows, top_rows = [], []
     for name in tqdm(names, desc="bench sim", unit="scene", leave=False):
         description, behaviour = known[name]

@@ -51,45 +51,77 @@ class ClearanceMonitor(LeafSystem):
                         └──────────────────┘
 
     Every ``period`` s the scene graph's signed distances between the robot's collision
-    geometries (models :data:`ROBOT_MODELS`) and all others within ``max_distance`` are read;
-    the abstract state keeps, per other model, the closest approach so far (a new dict at each
-    update). Which models are obstacles, and which is the goal, is for the caller to decide
-    afterwards (they change from trial to trial; the monitor does not).
+    geometries (models :data:`ROBOT_MODELS`) and all others within ``near`` are read (a
+    collision, a touch and every approach closer than ``near`` are exact at every update);
+    every ``far_every``-th update all within ``max_distance`` (closest approaches between
+    ``near`` and ``max_distance`` are sampled at that period). The narrow query is what makes
+    monitoring every step cheap: Drake computes a distance for every candidate pair, and
+    within 0.3 m most are the scene's own (a can beside a wall), which this system discards.
+    The state is a vector (per model: distance, and which pair of geometries), so the
+    simulator copies no Python objects at each update. Which models are obstacles, and which
+    is the goal, is for the caller to decide afterwards (they change from trial to trial; the
+    monitor does not).
     """
 
-    def __init__(self, plant, period: float = 0.05, max_distance: float = 0.3) -> None:
+    def __init__(self, plant, period: float = 0.05, max_distance: float = 0.3,
+                 near: float = 0.05, far_every: int = 10) -> None:
         super().__init__()
+        if not 0.0 < near <= max_distance or far_every < 1:
+            raise ValueError("need 0 < near <= max_distance and far_every >= 1")
         self._robot: set = set()
         self._model: dict = {}
-        self._names: dict = {}
+        self._names: list[str] = []
+        self._index: dict = {}
         for k in range(plant.num_bodies()):
             body = plant.get_body(BodyIndex(k))
             model = plant.GetModelInstanceName(body.model_instance())
             for gid in plant.GetCollisionGeometriesForBody(body):
-                self._names[gid] = f"{model}:{body.name()}"
+                self._index[gid] = len(self._names)
+                self._names.append(f"{model}:{body.name()}")
                 self._model[gid] = model
                 if model in ROBOT_MODELS:
                     self._robot.add(gid)
-        self._max = float(max_distance)
+        self._models = sorted({m for m in self._model.values() if m not in ROBOT_MODELS})
+        self._slot = {m: i for i, m in enumerate(self._models)}
+        self._max, self._near, self._far_every = float(max_distance), float(near), far_every
         self.DeclareAbstractInputPort("query_object", AbstractValue.Make(QueryObject()))
-        self._closest = self.DeclareAbstractState(AbstractValue.Make({}))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
-        self.DeclareStateOutputPort("closest", self._closest)
+        n = len(self._models)
+        # [update count, distance per model, geometry A per model, geometry B per model]
+        initial = np.concatenate([[0.0], np.full(n, np.inf), np.full(2 * n, -1.0)])
+        self._state = self.DeclareDiscreteState(initial)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareAbstractOutputPort("closest", lambda: AbstractValue.Make({}),
+                                       self._calc_closest)
 
-    def _update(self, context, state) -> None:
+    def _update(self, context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state).get_value().copy()
+        n = len(self._models)
+        count = int(x[0])
+        reach = self._max if count % self._far_every == 0 else self._near
         query = self.get_input_port(0).Eval(context)
-        closest: dict[str, Closest] = dict(context.get_abstract_state(self._closest).get_value())
-        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._max):
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(reach):
             a, b = pair.id_A, pair.id_B
-            if (a in self._robot) == (b in self._robot) or a not in self._names or (
-                    b not in self._names):
+            if (a in self._robot) == (b in self._robot) or a not in self._index or (
+                    b not in self._index):
                 continue
-            other = self._model[b] if a in self._robot else self._model[a]
+            slot = 1 + self._slot[self._model[b] if a in self._robot else self._model[a]]
             d = float(pair.distance)
-            if other not in closest or d < closest[other].distance:
-                closest[other] = Closest(distance=d,
+            if d < x[slot]:
+                x[slot] = d
+                x[slot + n], x[slot + 2 * n] = self._index[a], self._index[b]
+        x[0] = count + 1
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+
+    def _calc_closest(self, context, output) -> None:
+        x = context.get_discrete_state(self._state).get_value()
+        n = len(self._models)
+        closest = {}
+        for i, model in enumerate(self._models):
+            if np.isfinite(x[1 + i]):
+                a, b = int(x[1 + n + i]), int(x[1 + 2 * n + i])
+                closest[model] = Closest(distance=float(x[1 + i]),
                                          pair=f"{self._names[a]} / {self._names[b]}")
-        state.get_mutable_abstract_state(self._closest).set_value(closest)
+        output.set_value(closest)
 
 
 @dataclass(frozen=True, kw_only=True)
