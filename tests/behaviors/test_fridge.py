@@ -71,11 +71,26 @@ def test_station_stands_the_arrangement_on_the_shelf_and_parks_the_rest(scenario
             start=a.start))
 
 
+def test_label_patches_become_one_box_mesh_per_colour(scenario):
+    patch = ((0.1, 0.0, 0.05), np.pi / 2, (0.002, 0.02, 0.01), (0.1, 0.1, 0.1, 1.0))
+    lines = objects.patches_obj([patch]).splitlines()
+    v = np.array([[float(x) for x in ln.split()[1:]] for ln in lines if ln.startswith("v ")])
+    assert len(v) == 24 and sum(ln.startswith("f ") for ln in lines) == 6
+    # turned by 90 degrees: thickness along y, width along x
+    np.testing.assert_allclose(v.min(axis=0), [0.09, -0.001, 0.045], atol=1e-9)
+    np.testing.assert_allclose(v.max(axis=0), [0.11, 0.001, 0.055], atol=1e-9)
+    for kind in scenario.kinds:
+        patches = (objects._cylinder_labels(kind) if kind.shape == "cylinder"
+                   else objects._box_labels(kind))
+        assert len(patches) >= 24 and len({p[3] for p in patches}) == 2
+
+
 def test_object_models_have_labels_mass_and_collision(scenario):
     for kind in scenario.kinds:
         text = objects.object_sdf(kind)
         assert text.count("<collision") == (2 if kind.neck else 1)
-        assert text.count('name="label_') >= 24  # the printed checker band
+        assert text.count('name="label_') == 2  # the printed checker band: a mesh per colour
+        assert text.count('<mesh><uri>file:') == 2
         assert f"<mass>{kind.mass}</mass>" in text
     assert objects.model_url(scenario.kind("can")) == objects.model_url(scenario.kind("can"))
     assert objects.model_url(scenario.kind("can")).startswith("file://")

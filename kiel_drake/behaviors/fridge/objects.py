@@ -70,7 +70,12 @@ def label_corner_radius(kind: ObjectKind) -> float:
     return float(np.hypot(kind.radius + LABEL_THICKNESS, 0.49 * w))
 
 
-def _cylinder_labels(kind: ObjectKind) -> list[str]:
+#: One label patch: centre (x, y, z) and yaw in the body frame, size (thickness, width,
+#: height) and colour.
+_Patch = tuple[tuple[float, float, float], float, tuple[float, float, float], tuple]
+
+
+def _cylinder_labels(kind: ObjectKind) -> list[_Patch]:
     """Checker patches around the cylinder: 12 around, 3 rows over the label band."""
     out, n_around, n_rows = [], LABEL_AROUND, 3
     z0, z1 = kind.label
@@ -81,14 +86,12 @@ def _cylinder_labels(kind: ObjectKind) -> list[str]:
             a = 2.0 * np.pi * (k + 0.5) / n_around
             rgba = kind.label_dark if (r + k) % 2 == 0 else kind.label_bright
             c = kind.radius + 0.5 * LABEL_THICKNESS
-            x, y = c * np.cos(a), c * np.sin(a)
-            out.append(_visual(f"label_{r}_{k}", f"{x:.5f} {y:.5f} {z0 + (r + 0.5) * h:.4f} "
-                               f"0 0 {a:.5f}", f"<box><size>{LABEL_THICKNESS} "
-                               f"{0.98 * w:.4f} {0.98 * h:.4f}</size></box>", rgba))
+            out.append(((c * np.cos(a), c * np.sin(a), z0 + (r + 0.5) * h), a,
+                        (LABEL_THICKNESS, 0.98 * w, 0.98 * h), tuple(rgba)))
     return out
 
 
-def _box_labels(kind: ObjectKind) -> list[str]:
+def _box_labels(kind: ObjectKind) -> list[_Patch]:
     """Checker patches on the four side faces, about 16 mm wide, 3 rows over the band."""
     out, n_rows = [], 3
     sx, sy = kind.size
@@ -104,11 +107,66 @@ def _box_labels(kind: ObjectKind) -> list[str]:
             for k in range(n):
                 rgba = kind.label_dark if (r + k + f) % 2 == 0 else kind.label_bright
                 x, y = np.array([cx, cy]) + (k + 0.5 - 0.5 * n) * w * tangent
-                out.append(_visual(f"label_{f}_{r}_{k}", f"{x:.5f} {y:.5f} "
-                                   f"{z0 + (r + 0.5) * h:.4f} 0 0 {yaw:.5f}",
-                                   f"<box><size>0.002 {0.98 * w:.4f} {0.98 * h:.4f}</size>"
-                                   "</box>", rgba))
+                out.append(((float(x), float(y), z0 + (r + 0.5) * h), yaw,
+                            (0.002, 0.98 * w, 0.98 * h), tuple(rgba)))
     return out
+
+
+#: The six faces of a unit box: outward normal and four corners (counter-clockwise seen
+#: from outside), in units of the half sizes.
+_BOX_FACES = (
+    ((1, 0, 0), ((1, -1, -1), (1, 1, -1), (1, 1, 1), (1, -1, 1))),
+    ((-1, 0, 0), ((-1, 1, -1), (-1, -1, -1), (-1, -1, 1), (-1, 1, 1))),
+    ((0, 1, 0), ((1, 1, -1), (-1, 1, -1), (-1, 1, 1), (1, 1, 1))),
+    ((0, -1, 0), ((-1, -1, -1), (1, -1, -1), (1, -1, 1), (-1, -1, 1))),
+    ((0, 0, 1), ((-1, -1, 1), (1, -1, 1), (1, 1, 1), (-1, 1, 1))),
+    ((0, 0, -1), ((-1, 1, -1), (1, 1, -1), (1, -1, -1), (-1, -1, -1))),
+)
+
+
+def patches_obj(patches: list[_Patch]) -> str:
+    """Wavefront OBJ text of ``patches`` as boxes (flat faces, one normal per face).
+
+    One mesh per colour instead of one box per patch: every visual geometry is a render
+    actor whose pose Drake updates at every physics step, and 36-48 patches per object made
+    the pose updates cost more than the contact (1.3 of 2.4 ms per step, measured).
+    """
+    lines, n_v, n_n = [], 0, 0
+    for (cx, cy, cz), yaw, size, _ in patches:
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        half = 0.5 * np.asarray(size, dtype=float)
+        for normal, corners in _BOX_FACES:
+            nx, ny, nz = R @ np.asarray(normal, dtype=float)
+            lines.append(f"vn {nx:.6f} {ny:.6f} {nz:.6f}")
+            n_n += 1
+            for corner in corners:
+                x, y, z = R @ (half * np.asarray(corner, dtype=float)) + (cx, cy, cz)
+                lines.append(f"v {x:.6f} {y:.6f} {z:.6f}")
+            lines.append("f " + " ".join(f"{n_v + i}//{n_n}" for i in range(1, 5)))
+            n_v += 4
+    return "\n".join(lines) + "\n"
+
+
+def _label_visuals(kind: ObjectKind, patches: list[_Patch]) -> list[str]:
+    """The label as one mesh visual per colour (files cached by content hash)."""
+    out = []
+    colours = sorted({p[3] for p in patches})
+    for k, rgba in enumerate(colours):
+        text = patches_obj([p for p in patches if p[3] == rgba])
+        uri = _cached(f"{kind.name}_label{k}", ".obj", text)
+        out.append(_visual(f"label_{k}", "0 0 0 0 0 0", f"<mesh><uri>{uri}</uri></mesh>",
+                           rgba))
+    return out
+
+
+def _cached(stem: str, suffix: str, text: str) -> str:
+    """A ``file://`` URL of ``text`` written once into the cache folder (named by hash)."""
+    digest = hashlib.sha1(text.encode("utf-8")).hexdigest()[:16]
+    path = Path(tempfile.gettempdir()) / "kiel_drake_models" / f"{stem}_{digest}{suffix}"
+    if not path.is_file() or path.read_text(encoding="utf-8") != text:
+        write_text(path, text)
+    return path.resolve().as_uri()
 
 
 def object_sdf(kind: ObjectKind) -> str:
@@ -120,17 +178,17 @@ def object_sdf(kind: ObjectKind) -> str:
         ixx, izz = m * (3 * r * r + height * height) / 12.0, 0.5 * m * r * r
         iyy = ixx
         body = f"<cylinder><radius>{r}</radius><length>{height}</length></cylinder>"
-        labels = _cylinder_labels(kind)
+        labels = _label_visuals(kind, _cylinder_labels(kind))
     else:
         sx, sy = (float(v) for v in kind.size)
         ixx = m * (sy * sy + height * height) / 12.0
         iyy = m * (sx * sx + height * height) / 12.0
         izz = m * (sx * sx + sy * sy) / 12.0
         body = f"<box><size>{sx} {sy} {height}</size></box>"
-        labels = _box_labels(kind)
+        labels = _label_visuals(kind, _box_labels(kind))
     pose = f"0 0 {height / 2} 0 0 0"
     parts = [f'<?xml version="1.0"?>\n<!-- {kind.name}: {kind.shape}, generated by '
-             'kiel_drake.behaviors.fridge.objects (label patches are visual only). -->\n'
+             'kiel_drake.behaviors.fridge.objects (label patches are visual meshes only). -->\n'
              f'<sdf version="1.9">\n  <model name="{kind.name}" '
              f'xmlns:drake="http://drake.mit.edu">\n    <link name="{BODY}">\n'
              f'      <inertial><pose>{pose}</pose><mass>{m}</mass><inertia><ixx>{ixx:.6g}</ixx>'
@@ -150,12 +208,7 @@ def object_sdf(kind: ObjectKind) -> str:
 
 def model_url(kind: ObjectKind) -> str:
     """A ``file://`` URL of the kind's SDF, written once into a cache folder (by hash)."""
-    text = object_sdf(kind)
-    digest = hashlib.sha1(text.encode("utf-8")).hexdigest()[:16]
-    path = Path(tempfile.gettempdir()) / "kiel_drake_models" / f"{kind.name}_{digest}.sdf"
-    if not path.is_file() or path.read_text(encoding="utf-8") != text:
-        write_text(path, text)
-    return path.resolve().as_uri()
+    return _cached(kind.name, ".sdf", object_sdf(kind))
 
 
 def pool_models(scenario: FridgeScenario) -> list[tuple[str, str]]:
