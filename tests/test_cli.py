@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+from kiel_drake.cli import main
+
 
 def _cli(*args, cwd=None, timeout=600):
     return subprocess.run([sys.executable, "-m", "kiel_drake.cli", *args],
@@ -13,6 +15,7 @@ def _cli(*args, cwd=None, timeout=600):
 
 
 def test_help_lists_behaviours_evaluations_and_benchmarks():
+    # the command as a process: module entry point, exit code, output streams
     proc = _cli("--help")
     assert proc.returncode == 0
     for word in ("pick-place", "evaluations", "benchmarks", "recognition-synthetic"):
@@ -60,14 +63,17 @@ BAD = [
 
 
 @pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
-def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, message):
+    # In this process (the command line's own main; the installed command is run as a
+    # process below and in test_recognition_cli): one Python start per case cost 2 s.
     out = tmp_path / "out"
     extra = ["--out", str(out)] if args[0] in ("run", "evaluate", "demo") else []
-    proc = _cli(*args, *extra)
-    assert proc.returncode == 2, proc.stderr
-    assert message in proc.stderr, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    code = main([*args, *extra])
+    stderr = capsys.readouterr().err
+    assert code == 2, stderr
+    assert message in stderr, stderr
+    assert "Traceback" not in stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
     for folder in ("pick_place", "evaluate_pick_place", "arrange", "evaluate_arrange",
                    "arrange_knowledge"):
         assert not (out / folder).exists(), folder

@@ -11,25 +11,32 @@ Learned knowledge the loops need (model library, calibrations, relations, trajec
 structure, HME and IK mixture) is learned once into ``knowledge`` and reused; its time is
 not in the rows.
 
-Each loop runs once under :mod:`cProfile`. The profile is split into
+Each loop runs its trial twice from a reset Context (the same seed: the same simulation).
+The first run is timed without a profiler:
 
-* ``wall_s``: time inside ``Simulator.AdvanceTo``/``Initialize`` (``rtf``, the real-time
-  factor, is simulated seconds over this); ``cpu_rtf`` is simulated seconds over the
-  process's CPU time for the whole call (building included; the renderer's threads count
-  too), a figure that other programs on a shared machine disturb less;
-* ``render_s``: the RGBA camera images evaluated by the cameras' GreyCamera (the VTK
+* ``wall_s``: time inside the trial (``rtf``, the real-time factor, is simulated seconds
+  over this); ``cpu_rtf`` is simulated seconds over the process's CPU time for the trial
+  (the renderer's threads count too), a figure that other programs on a shared machine
+  disturb less.
+
+The second runs under :mod:`cProfile`, which slows Python calls (the refrigerator's
+SUSAN-and-flow detector ran 2.3 times slower profiled), so its time is split into shares
+(per cent of the profiled time in ``Simulator.AdvanceTo``/``Initialize``):
+
+* ``render_%``: the RGBA camera images evaluated by the cameras' GreyCamera (the VTK
   render happens in that evaluation); ``frames`` counts them. The station renders only
   when a system evaluates an image (:func:`kiel_drake.robot.station.build_station` has no
   LCM image publisher); a render requested from C++ alone would be counted in physics;
-* ``vision_s``: the image processing called from the LeafSystems (:mod:`kiel_drake.vision`,
+* ``vision_%``: the image processing called from the LeafSystems (:mod:`kiel_drake.vision`,
   :mod:`kiel_drake.learning`, OpenCV calls made by :mod:`kiel_drake.systems`), renders
   excluded;
-* ``python_s``: the rest of the Python LeafSystem callbacks (controllers, planners,
+* ``python_%``: the rest of the Python LeafSystem callbacks (controllers, planners,
   sequencers, the gravity compensation, measuring monitors);
-* ``physics_s``: the rest of ``AdvanceTo``: MultibodyPlant with SAP and hydroelastic contact,
-  SceneGraph and Drake's C++ systems and event dispatch.
+* ``physics_%``: the rest: MultibodyPlant with SAP and hydroelastic contact, SceneGraph
+  (it also moves every render actor at every step) and Drake's C++ systems and event
+  dispatch.
 
-Profiling adds a little to the Python share (a few per cent of the wall time).
+Profiling inflates the Python shares; the physics share is a lower bound.
 
 The second table lists the Python callbacks that took the most time (class and method
 found from the profile's file and line). Hand-written here: grouping a cProfile by the
@@ -208,32 +215,37 @@ def run(scenes: list[str] | None = None, *, seed: int = 0,
         t0 = time.perf_counter()
         loop = _scene(behaviour, folder, seed, log)
         prepare_s = time.perf_counter() - t0
-        profiler = cProfile.Profile()
         t0, cpu0 = time.perf_counter(), time.process_time()
+        result = loop()
+        wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+        profiler = cProfile.Profile()
         profiler.enable()
         try:
-            result = loop()
+            loop()
         finally:
             profiler.disable()
-        total, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         parts = profile_breakdown(pstats.Stats(profiler))
-        wall = parts["sim_wall_s"]
+        profiled = parts["sim_wall_s"]
+
+        def share(key: str) -> float:
+            return 100.0 * parts[key] / profiled if profiled > 0 else float("nan")
+
         rows.append({
             "scene": name,
             "sim_s": result.sim_time,
             "wall_s": wall,
             "rtf": result.sim_time / wall if wall > 0 else float("inf"),
             "cpu_rtf": result.sim_time / cpu if cpu > 0 else float("inf"),
-            "physics_s": parts["physics_s"],
-            "render_s": parts["render_s"],
+            "physics_%": share("physics_s"),
+            "render_%": share("render_s"),
             "frames": parts["frames"],
-            "vision_s": parts["vision_s"],
-            "python_s": parts["python_s"],
+            "vision_%": share("vision_s"),
+            "python_%": share("python_s"),
             "figures": result.figures,
         })
         log(f"{name} ({description}; knowledge {prepare_s:.0f} s): "
-            f"{result.sim_time:.1f} s simulated in {wall:.1f} s (building and measuring "
-            f"{total - wall:.1f} s), {result.figures}")
+            f"{result.sim_time:.1f} s simulated in {wall:.1f} s ({profiled:.1f} s profiled), "
+            f"{result.figures}")
         for callback, calls, seconds in parts["callbacks"][:4]:
             top_rows.append({"scene": name, "python callback": callback, "calls": calls,
                              "s": seconds})
@@ -244,9 +256,9 @@ def print_rows(rows: list[dict], top_rows: list[dict]) -> None:
     from kiel_drake.behaviors.description import format_table
 
     print("\nbench sim: closed loops, real-time factor (target: pick_place >= 3.0, others "
-          ">= 1.5); seconds of the wall time in the loop")
+          ">= 1.5); where the time goes, in per cent of a second, profiled run")
     print(format_table(rows))
-    print("\nslowest Python callbacks (cumulative, nested work included)")
+    print("\nslowest Python callbacks in the profiled run (cumulative, nested work included)")
     print(format_table(top_rows))
 
 

@@ -103,6 +103,10 @@ def test_trial_row_has_the_scene_and_the_errors(scenario, knowledge):
                                              "goal_err_mm": 0.5}])
     assert summary["trials"] == 2 and summary["reached_fraction"] == 0.5
     assert summary["goal_error_mean_mm"] == 0.5 and summary["collisions"] == 0
+    # a trial the time limit stopped counts as stopped (its phase is where it was)
+    timed_out = {**result_row, "phase": "approach",
+                 "message": "approaching stopped: time limit 40 s (simulated) in phase approach"}
+    assert fridge.summarise([result_row, timed_out])["stopped"] == 1
     measured, ok = fridge.BEHAVIOUR.judge_summary(summary)
     assert not ok and any(m.metric.key == "reached_fraction" and m.ok is False
                           for m in measured)

@@ -224,7 +224,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "path_m_mean": stat(np.mean, "path_m"),
         "rrt_length_mean": stat(np.mean, "rrt_length"),
         "rrt_clearance_mm_min": stat(np.min, "rrt_clearance_mm"),
-        "stopped": int(sum(r.get("phase") == "stopped" for r in rows)),
+        # stopped by the navigator, or by the episode's time limit (its phase is where it was)
+        "stopped": int(sum(r.get("phase") == "stopped"
+                           or str(r.get("message", "")).find("stopped: ") >= 0 for r in rows)),
         "path_ratio_max": stat(np.max, "path_ratio"),
         "lifted": int(sum(bool(r.get("lifted")) for r in rows)),
         "wall_s_mean": stat(np.mean, "wall_s"),
