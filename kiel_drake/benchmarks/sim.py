@@ -226,21 +226,19 @@ def run(scenes: list[str] | None = None, *, seed: int = 0,
             profiler.disable()
         parts = profile_breakdown(pstats.Stats(profiler))
         profiled = parts["sim_wall_s"]
-
-        def share(key: str) -> float:
-            return 100.0 * parts[key] / profiled if profiled > 0 else float("nan")
-
+        share = {key: 100.0 * parts[key] / profiled if profiled > 0 else float("nan")
+                 for key in ("physics_s", "render_s", "vision_s", "python_s")}
         rows.append({
             "scene": name,
             "sim_s": result.sim_time,
             "wall_s": wall,
             "rtf": result.sim_time / wall if wall > 0 else float("inf"),
             "cpu_rtf": result.sim_time / cpu if cpu > 0 else float("inf"),
-            "physics_%": share("physics_s"),
-            "render_%": share("render_s"),
+            "physics_%": share["physics_s"],
+            "render_%": share["render_s"],
             "frames": parts["frames"],
-            "vision_%": share("vision_s"),
-            "python_%": share("python_s"),
+            "vision_%": share["vision_s"],
+            "python_%": share["python_s"],
             "figures": result.figures,
         })
         log(f"{name} ({description}; knowledge {prepare_s:.0f} s): "
