@@ -40,7 +40,7 @@ from kiel_drake.vision.faults import FaultSpec, FrameFaults, apply_faults, frame
 
 __all__ = [
     "GreyCamera", "CameraFaults", "FaultSpec", "FaultState", "ImageRecorder", "rgba_to_grey",
-    "distortion_maps",
+    "distortion_maps", "FAULT_FRAMES_PER_SEED",
 ]
 
 
@@ -214,6 +214,11 @@ class GreyCamera(LeafSystem):
         image = self.get_input_port(0).Eval(context)
         frame = _frame_index(context.get_time(), self._frame_period)
         output.set_value(self.convert(np.asarray(image.data), frame))
+
+
+#: Camera faults in an evaluation: trial ``seed`` starts the fault pattern at frame
+#: seed × this (a prime: the trials' patterns do not repeat one another).
+FAULT_FRAMES_PER_SEED = 100003
 
 
 @dataclass(frozen=True)

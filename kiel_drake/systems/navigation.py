@@ -33,6 +33,11 @@ from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import Navigator, NavigatorState
 from kiel_drake.planning.goal_points import estimate_goal
 from kiel_drake.vision.flow import track_points
+from kiel_drake.vision.plausibility import (
+    frame_is_plausible,
+    remove_impulse_noise,
+    still_frames_agree,
+)
 from kiel_drake.vision.susan import susan_corners
 
 __all__ = [
@@ -112,6 +117,8 @@ class ObstacleObservation:
     key_pose: RigidTransform | None = None
     first_near: np.ndarray | None = None
     first_corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: Frames read at rest and refused by the frame check (``confirm_frames``).
+    skipped_frames: int = 0
 
 
 def detect_obstacles(
@@ -173,6 +180,12 @@ class ObstacleDetector(LeafSystem):
     reconstructed with the HME's points scaled by the measured back-off over ``step``
     (:func:`detect_obstacles`); of a shorter pair only the points within ``near_max_depth``
     are kept (its flow is smaller, its far points less certain).
+
+    With ``confirm_frames`` (a camera that may fail: dropped, frozen, noisy frames) an image
+    is used only when the frame after it, at the same rest pose, agrees with it
+    (:func:`~kiel_drake.vision.plausibility.still_frames_agree`); the later frame is used,
+    salt-and-pepper pixels removed (:func:`~kiel_drake.vision.plausibility.remove_impulse_noise`,
+    which leaves a clean frame untouched). Each pose then costs one frame period more.
     """
 
     def __init__(
@@ -188,6 +201,8 @@ class ObstacleDetector(LeafSystem):
         offset: float = 0.02,
         rest_speed: float = 0.01,
         susan_t: float = 18.0,
+        confirm_frames: bool = False,
+        check_frozen: bool = True,
     ) -> None:
         super().__init__()
         if not isinstance(hme, HMEReconstructor) or not hme.is_fitted:
@@ -198,9 +213,12 @@ class ObstacleDetector(LeafSystem):
         self._step, self._tol, self._rest = float(step), float(tolerance), float(rest_speed)
         self._near_step, self._near_max = float(near_step), float(near_max_depth)
         self._susan_t = float(susan_t)
+        self._confirm, self._check_frozen = bool(confirm_frames), bool(check_frozen)
         self.DeclareAbstractInputPort("grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
         self.DeclareVectorInputPort("rx90.state", 12)
         self._obs = self.DeclareAbstractState(AbstractValue.Make(ObstacleObservation()))
+        # (camera pose, image) of the frame waiting for the next one to confirm it
+        self._candidate = self.DeclareAbstractState(AbstractValue.Make((None, None)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self.DeclareStateOutputPort("obstacles", self._obs)
 
@@ -225,6 +243,10 @@ class ObstacleDetector(LeafSystem):
             if not backed_off and np.linalg.norm(d) < 1e-3:
                 return  # the same pose: keep the older key image (and render no new one)
         image = np.array(self.get_input_port(0).Eval(context), copy=True)
+        if self._confirm:
+            image = self._confirmed(context, state, X_WC, image)
+            if image is None:
+                return
         new = replace(obs, key_image=image, key_pose=X_WC)
         if backed_off:
             corners, cam, world = detect_obstacles(
@@ -239,6 +261,28 @@ class ObstacleDetector(LeafSystem):
             if obs.first_near is None:
                 new = replace(new, first_near=obs.key_image, first_corners=corners)
         state.get_mutable_abstract_state(self._obs).set_value(new)
+
+    def _confirmed(self, context, state, X_WC: RigidTransform, image: np.ndarray
+                   ) -> np.ndarray | None:
+        """``image`` (impulses removed) if the frame before it, at this pose, agrees with it;
+        else None, keeping ``image`` to be confirmed by the next frame."""
+        pose, first = context.get_abstract_state(self._candidate).get_value()
+        same = pose is not None and np.linalg.norm(
+            pose.inverse().multiply(X_WC.translation())) < 1e-3
+        check = (still_frames_agree(first, image, check_frozen=self._check_frozen)
+                 if same and first is not None and first.shape == image.shape else None)
+        if check is not None and check.plausible:
+            state.get_mutable_abstract_state(self._candidate).set_value((None, None))
+            return remove_impulse_noise(image)[0]
+        # a blank frame is no reference for the next one; anything else is
+        keep = image if frame_is_plausible(image).plausible else None
+        if check is not None or keep is None:  # refused (the first frame at a pose waits)
+            obs = context.get_abstract_state(self._obs).get_value()
+            state.get_mutable_abstract_state(self._obs).set_value(
+                replace(obs, skipped_frames=obs.skipped_frames + 1))
+        state.get_mutable_abstract_state(self._candidate).set_value(
+            (X_WC if keep is not None else None, keep))
+        return None
 
 
 class RBFInverseKinematics(LeafSystem):

@@ -42,7 +42,7 @@ import numpy as np
 from kiel_drake.vision.images import check_image_size
 
 __all__ = ["FrameCheck", "FrameGate", "GateResult", "frame_is_plausible", "gate_frame",
-           "noise_level", "remove_impulse_noise"]
+           "noise_level", "remove_impulse_noise", "still_frames_agree"]
 
 
 @dataclass(frozen=True)
@@ -329,3 +329,41 @@ def gate_frame(gate: FrameGate, image: np.ndarray, *, check_frozen: bool = True,
                     last_clean=clean_copy, rejected=0, agreeing=gate.agreeing if still else 0,
                     accepted=gate.accepted + 1)
     return GateResult(True, clean, "", new, impulses)
+
+
+# --------------------------------------------------------------------------- a moving camera
+def still_frames_agree(first: np.ndarray, second: np.ndarray, *, check_frozen: bool = True,
+                       min_level: float = 12.0, max_fraction: float = 0.01,
+                       max_noise_ratio: float = 1.5) -> FrameCheck:
+    """Whether ``second`` may be used, taken one frame after ``first`` by a camera at rest.
+
+    For a camera that moves between decisions (the refrigerator's eye-in-hand camera) the
+    previous accepted frame shows another view, so the test of :func:`frame_is_plausible`
+    against it does not apply. At rest, two consecutive frames of a working camera show the
+    same picture up to sensor noise. ``second`` is refused when it is blank, identical to
+    ``first`` (frozen; ``check_frozen`` for a camera with sensor noise), noisier than
+    ``first`` by more than ``max_noise_ratio`` (a burst), or when more than ``max_fraction``
+    of the pixels differ, after a 3 × 3 median filter (salt-and-pepper removed), by more than
+    ``max(min_level, 6 σ)`` (σ: :func:`noise_level` of ``first``): a dropped or frozen frame
+    before it, or a brightness change between the two. A change present in every frame
+    (a darker camera, constant noise) passes. Hand-written (numpy and OpenCV).
+    """
+    first, second = _grey("first", first), _grey("second", second)
+    blank = frame_is_plausible(second)
+    if not blank:
+        return blank
+    if first.shape != second.shape:
+        return FrameCheck(False, f"size changed ({first.shape} -> {second.shape})")
+    if check_frozen and np.array_equal(first, second):
+        return FrameCheck(False, "frozen (identical to the previous frame)", 1.0)
+    sigma_first, sigma_second = noise_level(first), noise_level(second)
+    if sigma_second > max_noise_ratio * max(sigma_first, 1.0):
+        return FrameCheck(False, f"noise jump (σ {sigma_first:.1f} -> {sigma_second:.1f})")
+    a = cv2.medianBlur(first, 3).astype(np.int16)
+    b = cv2.medianBlur(second, 3).astype(np.int16)
+    level = max(float(min_level), 6.0 * sigma_first)
+    changed = float(np.count_nonzero(np.abs(a - b) > level)) / a.size
+    if changed > max_fraction:
+        return FrameCheck(False, f"changed ({100 * changed:.1f} % of the pixels differ from "
+                          "the frame before by more than the noise)")
+    return FrameCheck(True)

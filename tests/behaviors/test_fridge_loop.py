@@ -147,3 +147,18 @@ def test_closed_loop_reaches_the_goal_past_an_obstacle_on_the_way_in(knowledge):
     assert not result.collided and result.min_clearance_mm > 0.0, result.reason
     assert result.phase in ("grasp", "lift", "done")
     assert result.repellers > 0  # the can on the way was seen
+
+
+def test_a_faulty_camera_is_a_stage_of_the_loop_and_its_frames_are_confirmed(knowledge):
+    from kiel_drake.robot.faults_config import with_faults
+
+    faulty = with_faults(fridge.load_fridge_scenario(EXAMPLE, SHORT),
+                         "drop=0.1,saltpepper=0.03")
+    loop = fridge.FridgeLoop(faulty, knowledge)
+    names = [s.get_name() for s in loop.diagram.GetSystems()]
+    assert "camera_faults" in names
+    result = loop.run(fridge.scenario_arrangement(faulty), seed=3)
+    # the start's sensing pairs were made from confirmed frames despite the faults
+    assert result.observation.n_pairs >= 1 and result.obstacle_points > 10
+    with pytest.raises(ValueError, match="camera_faults.drop"):
+        fridge.load_fridge_scenario(EXAMPLE, ["camera_faults.drop=2"])

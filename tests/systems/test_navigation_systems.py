@@ -409,3 +409,37 @@ def test_obstacle_detector_takes_a_short_back_off_scaled_and_refuses_a_sideways_
         r = np.min(np.linalg.norm(obs.points[:, None, :2] - objs[None], axis=2), axis=1)
         assert np.median(r) < 0.05, (back, np.median(r))
     assert observe(np.array([0.05, 0.01, 0.0])).n_pairs == 0
+
+
+def test_obstacle_detector_confirms_frames_of_a_faulty_camera(rendered_hme, fridge_images):
+    from kiel_drake.systems.camera import CameraFaults, FaultSpec
+
+    _, q_near, q_far, near, far = fridge_images
+
+    def observe(spec):
+        builder = DiagramBuilder()
+        source = builder.AddSystem(_ScriptedHandCamera(near, far, q_near, q_far))
+        # the scripted frames repeat exactly: no frozen test (a real camera has noise)
+        detector = builder.AddSystem(ObstacleDetector(rendered_hme, fcal.camera_pose,
+                                                      confirm_frames=True, check_frozen=False))
+        image = source.GetOutputPort("grey_image")
+        if spec is not None:
+            faults = builder.AddSystem(CameraFaults(spec, period=0.1, seed=1))
+            builder.Connect(image, faults.GetInputPort("grey_image"))
+            image = faults.GetOutputPort("grey_image")
+        builder.Connect(image, detector.GetInputPort("grey_image"))
+        builder.Connect(source.GetOutputPort("rx90.state"), detector.GetInputPort("rx90.state"))
+        simulator = Simulator(builder.Build())
+        simulator.Initialize()
+        simulator.AdvanceTo(1.4)
+        return detector.GetOutputPort("obstacles").Eval(
+            detector.GetMyContextFromRoot(simulator.get_context()))
+
+    clean = observe(None)
+    assert clean.n_pairs == 1 and clean.points.shape[0] > 10 and clean.skipped_frames == 0
+    faulty = observe(FaultSpec(drop=0.3, saltpepper=0.03))
+    assert faulty.n_pairs == 1 and faulty.skipped_frames >= 1
+    # the points of the faulty camera lie where the clean camera's do (impulses removed,
+    # no black frame used)
+    gap = np.min(np.linalg.norm(faulty.points[:, None] - clean.points[None], axis=2), axis=1)
+    assert faulty.points.shape[0] > 0.5 * clean.points.shape[0] and np.median(gap) < 0.005

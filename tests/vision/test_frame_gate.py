@@ -120,3 +120,29 @@ def test_gate_argument_errors():
         gate_frame(FrameGate(), scene(), max_frozen=-1)
     with pytest.raises(ValueError, match="uint8"):
         gate_frame(FrameGate(), scene().astype(float))
+
+
+# --------------------------------------------------------------------------- a moving camera
+def test_two_frames_at_rest_agree_through_constant_faults_not_through_a_glitch():
+    from kiel_drake.vision.faults import FrameFaults
+    from kiel_drake.vision.plausibility import still_frames_agree
+
+    first, second = scene(1), scene(2)  # the same view, other sensor noise
+    assert still_frames_agree(first, second)
+    # constant conditions of every frame pass: salt and pepper, noise, a darker camera
+    for spec in (FaultSpec(saltpepper=0.03), FaultSpec(noise=8.0), FaultSpec(brightness=-0.25)):
+        a = apply_faults(first, spec, 0, frame_faults(spec, 0, 1))
+        b = apply_faults(second, spec, 0, frame_faults(spec, 0, 2))
+        assert still_frames_agree(a, b), spec
+    # a dropped frame, a frozen one, the view of another pose, a burst, a brightness jump
+    black = apply_faults(second, FaultSpec(drop=1.0), 0, FrameFaults(frame=0, dropped=True))
+    assert "blank" in still_frames_agree(first, black).reason
+    assert "frozen" in still_frames_agree(first, first.copy()).reason
+    assert still_frames_agree(first, first.copy(), check_frozen=False)
+    assert "changed" in still_frames_agree(scene(1, shift=12), second).reason
+    noisy = scene(2, noise=25.0)
+    assert "noise jump" in still_frames_agree(first, noisy).reason
+    darker = np.clip(second * 0.75, 0, 255).astype(np.uint8)
+    assert "changed" in still_frames_agree(first, darker).reason
+    with pytest.raises(ValueError, match="second"):
+        still_frames_agree(first, np.zeros((2, 2), np.uint8))

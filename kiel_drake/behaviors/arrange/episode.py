@@ -53,7 +53,13 @@ from kiel_drake.systems.arrange import (
     SequencerStatus,
     TaskSequencer,
 )
-from kiel_drake.systems.camera import CameraFaults, FaultState, GreyCamera, ImageRecorder
+from kiel_drake.systems.camera import (
+    FAULT_FRAMES_PER_SEED,
+    CameraFaults,
+    FaultState,
+    GreyCamera,
+    ImageRecorder,
+)
 from kiel_drake.systems.frames import FrameMonitor
 from kiel_drake.systems.recognition import ObjectExtractor, Recogniser
 
@@ -64,8 +70,6 @@ Pose2 = tuple[float, float, float]
 TIME_LIMIT = 40.0
 #: When the image "before" is kept (s): the arm is at home, out of view.
 BEFORE_TIME = 0.2
-#: Camera faults: trial ``seed`` starts the fault pattern at frame seed × this.
-FAULT_FRAMES_PER_SEED = 100003
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -58,6 +58,7 @@ def _episode_row(result: FridgeResult) -> dict[str, Any]:
         "lifted": result.lifted,
         "goal_rise_mm": result.goal_rise_mm,
         "obstacle_points": result.obstacle_points,
+        "skipped_frames": int(result.observation.skipped_frames),
         "repellers": result.repellers,
         "virtual": result.virtual_repellers,
         "occupied_conflict": result.occupied_conflict,
@@ -113,6 +114,8 @@ def trial_row(scenario: FridgeScenario, result: FridgeResult) -> dict[str, Any]:
     for k, offset in enumerate(scene.line_offsets(scenario, a), start=1):
         row[f"o{k}_offset_mm"] = 1000.0 * offset
     row.update({
+        # what the robot says of itself: it grasped where it saw the goal and lifted it
+        "declared_success": result.phase == "done",
         "reached": result.reached,
         "collided": result.collided,
         "goal_err_mm": result.goal_error_mm,
@@ -123,6 +126,7 @@ def trial_row(scenario: FridgeScenario, result: FridgeResult) -> dict[str, Any]:
         "path_ratio": result.path_ratio,
         "lifted": result.lifted,
         "obstacle_points": result.obstacle_points,
+        "skipped_frames": int(result.observation.skipped_frames),
         "repellers": result.repellers,
         "virtual": result.virtual_repellers,
         "phase": result.phase,

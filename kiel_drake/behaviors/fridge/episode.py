@@ -51,6 +51,7 @@ from kiel_drake.behaviors.fridge.schema import FridgeScenario
 from kiel_drake.planning.force_field import ForceField, Navigator
 from kiel_drake.robot.station import build_station, station_plant
 from kiel_drake.robot.tool_point import tcp_position
+from kiel_drake.systems.camera import FAULT_FRAMES_PER_SEED, CameraFaults, FaultState
 from kiel_drake.systems.navigation import (
     GoalEstimator,
     ObstacleDetector,
@@ -86,10 +87,13 @@ class FridgeLoop:
         grey = builder.AddNamedSystem("grey", calibration.make_grey_camera(
             0, noise_std=0.0, supersample=int(scenario.camera_supersample)))
         self._noise = builder.AddNamedSystem("noise", SeededImageNoise(nav.noise_std))
+        faults = scenario.camera_faults
         self._detector = builder.AddNamedSystem(
             "detector", ObstacleDetector(
                 knowledge.hme, calibration.camera_pose,
-                near_step=nav.near_step if nav.repairs and nav.low_look > 0 else 0.0))
+                near_step=nav.near_step if nav.repairs and nav.low_look > 0 else 0.0,
+                confirm_frames=faults.active,
+                check_frozen=nav.noise_std > 0 or faults.noise > 0))
         # The field's goal is replaced at every update by the pre-goal of the task goal.
         repairs = bool(nav.repairs)
         margin = scene.WORKSPACE_MARGIN
@@ -138,8 +142,15 @@ class FridgeLoop:
             self._plant, period=float(scenario.station.time_step)))
         builder.Connect(station.GetOutputPort("hand.rgba"), grey.get_input_port())
         builder.Connect(grey.get_output_port(), self._noise.get_input_port())
-        builder.Connect(self._noise.get_output_port(),
-                        self._detector.GetInputPort("grey_image"))
+        image_port = self._noise.get_output_port()
+        self._faults = None
+        if faults.active:
+            fps = next(c.fps for c in scenario.station.cameras if c.name == "hand")
+            self._faults = builder.AddNamedSystem("camera_faults", CameraFaults(
+                faults.spec(), period=1.0 / fps, seed=0))
+            builder.Connect(image_port, self._faults.GetInputPort("grey_image"))
+            image_port = self._faults.GetOutputPort("grey_image")
+        builder.Connect(image_port, self._detector.GetInputPort("grey_image"))
         for system in (self._detector, self._navigator):
             builder.Connect(station.GetOutputPort("rx90.state"),
                             system.GetInputPort("rx90.state"))
@@ -206,6 +217,10 @@ class FridgeLoop:
             goal = scene.goal_position(self.scenario, arrangement)
             self._goal.get_mutable_source_value(self._sub(self._goal)).set_value(goal)
         self._noise.set_seed(self._sub(self._noise), int(seed))
+        if self._faults is not None:
+            # each trial's faults hit other frames (the stage's frame counter, its only state)
+            self._sub(self._faults).get_mutable_abstract_state(0).set_value(
+                FaultState(frame=FAULT_FRAMES_PER_SEED * int(seed)))
         self._navigator.set_random_seed(self._sub(self._navigator), int(seed))
         self._simulator.Initialize()
         return {model: where for model, where in placed.items() if where is not None}

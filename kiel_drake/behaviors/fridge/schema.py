@@ -19,6 +19,7 @@ over random layouts never rebuilds the diagram (:mod:`.objects`, :mod:`.episode`
 import math
 from dataclasses import dataclass, field, fields, is_dataclass
 
+from kiel_drake.robot.faults_config import CameraFaultsConfig
 from kiel_drake.robot.station import Scenario, ScenarioError
 
 __all__ = [
@@ -267,6 +268,10 @@ class FridgeScenario:
     #: down (anti-aliasing, sub-pixel corners; the station's camera is scaled to match):
     #: 2 as calibrated, 1 renders 4x fewer pixels (fast tests).
     camera_supersample: int = 2
+    #: Faults of the eye-in-hand camera (issue 18; all zero: a perfect camera). With any
+    #: fault the obstacle detector uses a frame only when the next one, at the same rest
+    #: pose, agrees with it (:class:`~kiel_drake.systems.navigation.ObstacleDetector`).
+    camera_faults: CameraFaultsConfig = field(default_factory=CameraFaultsConfig)
     #: Where unused pool bodies wait (m): the first at this point, the next ones 0.25 m
     #: apart along −y, held still (joint locked) behind the robot, out of the camera's view.
     parking: list[float] = field(default_factory=lambda: [-0.9, 0.6, 0.0])
@@ -311,6 +316,7 @@ class FridgeScenario:
         if self.camera_supersample not in (1, 2, 3, 4):
             raise ScenarioError(f"{where}: field 'camera_supersample': 1, 2, 3 or 4, got "
                                 f"{self.camera_supersample}")
+        self.camera_faults.validate(where, "camera_faults.")
         if len(self.parking) != 3:
             raise ScenarioError(f"{where}: field 'parking': expected [x, y, z], got "
                                 f"{self.parking}")
