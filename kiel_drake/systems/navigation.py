@@ -399,7 +399,12 @@ class RBFNavigator(LeafSystem):
     so the labels of obstacles just ahead are below its view), backs off only ``near_step``
     (the detector scales the HME's points by the back-off: obstacles 6–17 cm away fall in
     the trained range) and returns (0: off); ``reachable`` (position → bool, e.g. the IK
-    mixture's ``contains``) pulls the low look towards the start where the arm cannot go.
+    mixture's ``contains``) pulls the low look towards the start where the arm cannot go;
+    ``pair_ok`` ((hold, back-off) hand positions → bool: whether the camera, as the arm's
+    own IK and forward kinematics predict it, backs off along its axis within the
+    detector's tolerance) pulls it further where the learned IK's orientation error between
+    the two poses would make the detector refuse the pair (measured: 0.0135 rad against
+    0.01 allowed, for an IK mixture trained with another seed, at the workspace's edge).
 
     **State**: the status and the navigator's
     :class:`~kiel_drake.planning.force_field.NavigatorState` (repellers, stall window, nudge
@@ -445,6 +450,7 @@ class RBFNavigator(LeafSystem):
         near_step: float = 0.025,
         low_retreat: float = 0.05,
         reachable: Callable[[np.ndarray], bool] | None = None,
+        pair_ok: Callable[[np.ndarray, np.ndarray], bool] | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(navigator, Navigator):
@@ -500,6 +506,9 @@ class RBFNavigator(LeafSystem):
         if reachable is not None and not callable(reachable):
             raise TypeError("reachable must be callable position -> bool")
         self._reachable = reachable
+        if pair_ok is not None and not callable(pair_ok):
+            raise TypeError("pair_ok must be callable (hold, back-off) -> bool")
+        self._pair_ok = pair_ok
         self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(ObstacleObservation()))
         self.DeclareVectorInputPort("rx90.state", 12)
         self.DeclareVectorInputPort("goal", 3)
@@ -619,10 +628,13 @@ class RBFNavigator(LeafSystem):
         low = s.anchor - [self._low_retreat, 0.0, self._low_look]
         if self._bounds is not None:  # the near pair's back-off stays inside
             low = np.maximum(low, self._bounds[0] + [self._near_step, 0.0, 0.0])
-        if self._reachable is not None:  # ... and where the arm's IK reaches (a hull)
+        if self._reachable is not None and phase in (  # ... where the arm's IK reaches
+                "start", "low_down", "low_hold", "low_back"):
             for f in (1.0, 0.75, 0.5, 0.25, 0.0):
                 p = s.anchor + f * (low - s.anchor)
-                if all(self._reachable(q) for q in (p, p - self._near_step * APPROACH_AXIS)):
+                p_back = p - self._near_step * APPROACH_AXIS
+                if all(self._reachable(q) for q in (p, p_back)) and (
+                        self._pair_ok is None or f == 0.0 or self._pair_ok(p, p_back)):
                     low = p
                     break
         if phase == "start":

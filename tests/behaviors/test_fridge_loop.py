@@ -162,3 +162,13 @@ def test_a_faulty_camera_is_a_stage_of_the_loop_and_its_frames_are_confirmed(kno
     assert result.observation.n_pairs >= 1 and result.obstacle_points > 10
     with pytest.raises(ValueError, match="camera_faults.drop"):
         fridge.load_fridge_scenario(EXAMPLE, ["camera_faults.drop=2"])
+
+
+def test_the_predicted_pair_check_reads_the_learned_ik(knowledge):
+    from kiel_drake.behaviors.fridge.episode import predicted_pair_check
+
+    hold = np.array([0.60, 0.0, 0.40])
+    back = hold - [0.025, 0.0, 0.0]
+    assert predicted_pair_check(knowledge)(hold, back)  # the middle of the workspace
+    assert not predicted_pair_check(knowledge, lateral=0.0)(hold, back)
+    assert not predicted_pair_check(knowledge)(hold, hold + [0.0, 0.01, 0.0])  # sideways

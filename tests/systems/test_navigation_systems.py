@@ -443,3 +443,37 @@ def test_obstacle_detector_confirms_frames_of_a_faulty_camera(rendered_hme, frid
     # no black frame used)
     gap = np.min(np.linalg.norm(faulty.points[:, None] - clean.points[None], axis=2), axis=1)
     assert faulty.points.shape[0] > 0.5 * clean.points.shape[0] and np.median(gap) < 0.005
+
+
+def test_low_look_is_pulled_up_where_the_predicted_pair_would_be_refused(ik):
+    """The low look goes 6 cm down, unless ``pair_ok`` (the learned IK's prediction of the
+    camera's back-off) refuses that pose: then it is pulled towards the start."""
+    goal, start = np.array([0.80, 0.0, 0.40]), np.array([0.60, 0.05, 0.40])
+
+    def lowest(**kwargs):
+        diagram, navigator, arm, obs = _navigation_diagram(
+            ik, goal, ObstacleObservation(), low_look=0.06, low_retreat=0.05, near_step=0.025,
+            reachable=lambda p: True, **kwargs)
+        context = _start(diagram, arm, obs, start)
+        simulator, z = Simulator(diagram, context), []
+        for k in range(1, 31):
+            simulator.AdvanceTo(0.1 * k)
+            q = arm.GetOutputPort("state").Eval(arm.GetMyContextFromRoot(context))[:6]
+            z.append(tcp_position(q)[2])
+        return min(z)
+
+    low = lowest()  # 6 cm down, or the workspace's floor
+    assert low < start[2] - 0.05
+    asked = []
+
+    def pair_ok(hold, back):
+        asked.append((hold.copy(), back.copy()))
+        return hold[2] > start[2] - 0.035  # refuses the lowest ones
+
+    # the fractions 1 and 0.75 of the way down refused, half way taken
+    assert lowest(pair_ok=pair_ok) == pytest.approx(start[2] - 0.5 * (start[2] - low),
+                                                    abs=0.002)
+    hold, back = asked[0]
+    np.testing.assert_allclose(back, hold - [0.025, 0.0, 0.0])
+    with pytest.raises(TypeError, match="pair_ok"):
+        RBFNavigator(Navigator(ForceField(goal), step_length=0.01), tcp_position, pair_ok=1)

@@ -116,6 +116,7 @@ class FridgeLoop:
                      sense_near=nav.sense_near, low_look=nav.low_look,
                      near_step=nav.near_step, low_retreat=nav.low_retreat,
                      reachable=lambda p: bool(knowledge.ik.contains(p)),
+                     pair_ok=predicted_pair_check(knowledge),
                      ) if repairs else {}
         self._navigator = builder.AddNamedSystem("navigator", RBFNavigator(
             navigator, tcp_position, approach=nav.approach, bounds=room,
@@ -324,6 +325,23 @@ class FridgeLoop:
             goal_vision_error_mm=1000.0 * float(np.hypot(*(np.asarray(status.goal)[:2]
                                                            - goal[:2]))),
             goal_source=scenario.goal.source)
+
+
+def predicted_pair_check(knowledge: FridgeKnowledge, *, lateral: float = 0.003,
+                         angle: float = 0.0075):
+    """(hold, back-off) hand positions → whether the camera, as the learned IK and the arm's
+    forward kinematics predict it, moves along its axis: within 3/4 of the detector's
+    tolerances (4 mm sideways, 0.01 rad), so that the pair is not refused. The prediction
+    matched the simulated arm at rest to 0.1 mm and 0.0001 rad on the case that failed."""
+
+    def ok(hold: np.ndarray, back: np.ndarray) -> bool:
+        q_hold, q_back = knowledge.ik.predict(np.vstack([hold, back]))
+        X_hold, X_back = calibration.camera_pose(q_hold), calibration.camera_pose(q_back)
+        d = X_hold.inverse().multiply(X_back.translation())
+        turn = (X_hold.rotation().inverse() @ X_back.rotation()).ToAngleAxis().angle()
+        return bool(np.hypot(d[0], d[1]) < lateral and turn < angle)
+
+    return ok
 
 
 def run_episode(scenario: FridgeScenario, knowledge: FridgeKnowledge,
