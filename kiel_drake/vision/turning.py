@@ -215,7 +215,8 @@ class TurningMatch:
     shift: float
 
 
-def _as_points(polygon: Any, name: str) -> np.ndarray:
+def _as_points(polygon: Any, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(N, 2)`` finite float vertices, and their per-axis minima and maxima."""
     if isinstance(polygon, TurningFunction):
         raise TypeError(f"{name}: expected a polygon array, got a TurningFunction")
     try:
@@ -224,28 +225,33 @@ def _as_points(polygon: Any, name: str) -> np.ndarray:
         raise TypeError(
             f"{name}: expected an (N, 2) float array, got {type(polygon).__name__}"
         ) from err
-    if not (np.issubdtype(pts.dtype, np.integer) or np.issubdtype(pts.dtype, np.floating)):
+    if pts.dtype.kind not in "iuf":  # integer or floating
         raise TypeError(f"{name}: expected an (N, 2) numeric array, got dtype {pts.dtype}")
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise ValueError(f"{name}: expected an (N, 2) array of vertices, got shape {pts.shape}")
     pts = pts.astype(float)
-    if not np.isfinite(pts).all():
-        raise ValueError(f"{name}: vertices contain NaN or infinite values (coordinates not "
-                         "finite)")
-    if pts.size and float(np.abs(pts).max()) > _MAX_COORDINATE:
-        raise ValueError(
-            f"{name}: coordinates too large (up to {float(np.abs(pts).max()):.3g}; expected "
-            f"|x|, |y| <= {_MAX_COORDINATE:.0e}, so that their products stay finite)"
-        )
-    return pts
+    lo = hi = np.zeros(2)
+    if pts.size:
+        # NaN and ±inf propagate into the extremes: one pass each for every check here
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            raise ValueError(f"{name}: vertices contain NaN or infinite values (coordinates "
+                             "not finite)")
+        big = max(-float(lo.min()), float(hi.max()))
+        if big > _MAX_COORDINATE:
+            raise ValueError(
+                f"{name}: coordinates too large (up to {big:.3g}; expected "
+                f"|x|, |y| <= {_MAX_COORDINATE:.0e}, so that their products stay finite)"
+            )
+    return pts, lo, hi
 
 
 def _checked_points(polygon: Any, name: str) -> tuple[np.ndarray, float]:
     """Validated ``(N, 2)`` float vertices, N ≥ 3, not all equal, and their extent."""
-    pts = _as_points(polygon, name)
+    pts, lo, hi = _as_points(polygon, name)
     if pts.shape[0] < 3:
         raise ValueError(f"{name}: expected at least 3 vertices, got {pts.shape[0]}")
-    extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
+    extent = float((hi - lo).max())
     if extent == 0.0:
         raise ValueError(f"{name}: all {pts.shape[0]} vertices coincide")
     if extent < _MIN_EXTENT:
@@ -662,7 +668,7 @@ def turning_distance(poly_a: Any, poly_b: Any) -> TurningMatch:
     if kernels is None:
         return _distance_numpy(a, b)
     t, keys = kernels.event_keys(a.breakpoints, b.breakpoints)
-    keys.sort()
+    kernels.sort_keys(keys)
     var, phi, shift = kernels.distance_from_events(
         a.breakpoints, a.angles, b.breakpoints, b.angles, t, keys, _MAX_CANDIDATES, _SNAP_TOL
     )

@@ -3,9 +3,10 @@
 The same computations as the numpy functions of :mod:`kiel_drake.vision.turning`
 (``_clean``, ``_segments_intersect``, ``_event_values``, ``_exact_at``), written as loops and
 compiled by numba. With 64 vertices the numpy versions spend most of their time in the
-overhead of some hundred small array operations, which compiled loops do not have. Sorting
-the m·n events stays with numpy's vectorised sort (numba's own sort is several times
-slower): :func:`event_keys` gives the shifts and sort keys, the caller sorts the keys,
+overhead of some hundred small array operations, which compiled loops do not have. The
+m·n events are sorted by a bucket sort (:func:`sort_keys`, linear time; ``numpy.sort``
+took 60–90 µs of a 64 × 64 distance, numba's own sort is slower still):
+:func:`event_keys` gives the shifts and sort keys, :func:`sort_keys` sorts them,
 :func:`distance_from_events` does the rest. The tests check every kernel against its numpy
 twin.
 
@@ -25,7 +26,8 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["turning_parts", "first_intersection", "event_keys", "distance_from_events"]
+__all__ = ["turning_parts", "first_intersection", "event_keys", "sort_keys",
+           "distance_from_events"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -346,6 +348,53 @@ def event_keys(sa, sb):
     for e in range(mn):
         keys[e] |= e
     return t, keys
+
+
+@_jit
+def sort_keys(keys):
+    """``keys`` of :func:`event_keys` in increasing order, in place (as ``numpy.sort``).
+
+    A bucket sort: the keys are the bits of shifts in (0, 1] (with the event index in the
+    lowest bits), so the value of a key's bits as a double, times the number of keys, picks
+    one of as many buckets, in the keys' order; each bucket is then insertion-sorted. The
+    shifts of two generic polygons spread evenly, leaving about one key per bucket: linear
+    time, against ``numpy.sort``'s O(mn log mn) (the sort was most of a 64 × 64 distance).
+    Regular polygons put up to min(m, n) keys in one bucket; that stays a few µs.
+    """
+    mn = keys.shape[0]
+    if mn < 2:
+        return keys
+    values = keys.view(np.float64)
+    count = np.zeros(mn + 1, np.int64)
+    bucket = np.empty(mn, np.int64)
+    for e in range(mn):
+        b = int(values[e] * mn)
+        if b >= mn:
+            b = mn - 1
+        elif b < 0:
+            b = 0
+        bucket[e] = b
+        count[b + 1] += 1
+    for b in range(mn):
+        count[b + 1] += count[b]
+    out = np.empty(mn, np.int64)
+    for e in range(mn):
+        b = bucket[e]
+        out[count[b]] = keys[e]
+        count[b] += 1
+    start = 0
+    for b in range(mn):  # count[b] is now the end of bucket b
+        end = count[b]
+        for k in range(start + 1, end):
+            x = out[k]
+            q = k
+            while q > start and out[q - 1] > x:
+                out[q] = out[q - 1]
+                q -= 1
+            out[q] = x
+        start = end
+    keys[:] = out
+    return keys
 
 
 @_jit

@@ -436,6 +436,27 @@ def test_compiled_distance_equals_the_numpy_version(seed):
         assert abs(wrap(fast.rotation - slow.rotation)) < 1e-9
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=SEEDS)
+def test_bucket_sort_of_the_events_equals_numpy_sort(seed):
+    from kiel_drake.vision import turning_kernels
+
+    rng = np.random.default_rng(seed)
+    n_a, n_b = (int(rng.integers(1, 70)) for _ in range(2))
+    kind = seed % 3
+    if kind == 0:  # random breakpoints
+        sa = np.concatenate(([0.0], np.sort(rng.uniform(0, 1, n_a - 1))))
+        sb = np.concatenate(([0.0], np.sort(rng.uniform(0, 1, n_b - 1))))
+    else:  # regular: whole groups of equal shifts, one bucket holding many keys
+        sa = np.arange(n_a) / n_a
+        sb = np.arange(n_b) / n_b if kind == 1 else sa.copy()
+    _, keys = turning_kernels.event_keys(sa, sb)
+    expected = np.sort(keys)
+    got = turning_kernels.sort_keys(keys)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(keys, expected)  # in place
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=SEEDS)
 def test_compiled_turning_function_equals_the_numpy_version(seed):
