@@ -160,6 +160,16 @@ def table_poses(
     and perspective are handled by the calibration, not by assumptions). ``heights`` (m,
     one per recognition, default 0): how much higher than the calibrated plane an object's
     top face lies (an object lying on another one), mapped with the height model.
+
+    The centre is the object's own centre of area in this image; the size (area ``F_O`` and
+    contour length ``l_O``, §1.4.3) is the recognised *model's*, in table units: the model
+    was seen lying on the table, and a rigid part keeps its size. Eq. 7 normalises the
+    relation by these sizes, and as measured on every new image they scatter by 2–3 %
+    (the contour length of an arch 432–443 mm over three placements), which moved a restored
+    part by up to 2.3 mm while the look afterwards, normalising the same way, saw it
+    restored; with the model's sizes learning, restoring and checking agree with the
+    parts' true positions (not in the report, whose eq. 7 does not say where the sizes
+    come from).
     """
     if heights is not None and len(heights) != len(recognitions):
         raise ValueError(f"{len(heights)} heights for {len(recognitions)} recognitions")
@@ -175,13 +185,20 @@ def table_poses(
         model_centre = calibration.image_to_table(model.centroid[None, :])[0]
         theta, _ = rigid_transform_2d(model_table - model_centre, scene_table)
         centre = calibration.image_to_table(np.asarray(r.centroid)[None, :], h)[0]
-        outline = calibration.image_to_table(r.object.boundary, h)
-        x, y = outline[:, 0], outline[:, 1]
-        area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-        length = float(np.linalg.norm(np.diff(np.vstack([outline, outline[:1]]), axis=0),
-                                      axis=1).sum())
+        area, length = _model_size(model, calibration)
         poses.append(PlanarPose(centre, theta, area, length))
     return poses
+
+
+def _model_size(model, calibration: PlaneCalibration) -> tuple[float, float]:
+    """Area (m², of the model's boundary) and contour length (m, of its polygon) of a model
+    seen lying on the table, in table units."""
+    outline = calibration.image_to_table(model.boundary)
+    x, y = outline[:, 0], outline[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    polygon = calibration.image_to_table(model.polygon)
+    length = float(np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1).sum())
+    return area, length
 
 
 @dataclass
