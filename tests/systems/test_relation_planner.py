@@ -66,3 +66,25 @@ def test_a_mirrored_part_is_not_restored(library):
     assert not mirrored.accepted and "mirror image" in mirrored.refusal
     answer = planner(library).plan(recs)
     assert not answer.ok and answer.message == "no known relation in view"
+
+
+def test_table_poses_carry_the_model_size_and_the_seen_centre(library):
+    """Eq. 7 normalises a relation by the parts' area and contour length: a table pose
+    carries the model's (the same on every image), its centre is the part's own."""
+    from kiel_drake.systems.arrange import table_poses
+
+    sizes = set()
+    for k, (centre, turn) in enumerate([((140, 130), 0.0), ((300, 210), 0.7), ((250, 150), 2.1)]):
+        image = draw_parts([place(RECTANGLE, centre, turn, 0.9)], size=SIZE, seed=10 + k)
+        recs = recognise_image(image, library)
+        (pose,) = [p for p in table_poses(recs, library, CALIBRATION) if p is not None]
+        sizes.add((pose.area, pose.length))
+        expected = CALIBRATION.image_to_table(np.array([centre], float))[0]
+        assert np.linalg.norm(pose.center - expected) < 0.5 * 4e-4  # half a pixel
+        measured = recs[0].object
+        assert abs(measured.area * 16e-8 - pose.area) < 0.03 * pose.area
+    assert len(sizes) == 1
+    ((area, length),) = sizes
+    plate = library["plate"]
+    assert area == pytest.approx(plate.area * 16e-8, rel=2e-3)  # 0.4 mm a pixel
+    assert length == pytest.approx(plate.length * 4e-4, rel=2e-3)
