@@ -4,7 +4,11 @@ Two images are taken while the gripper closes. The gripper moves while the scene
 still, so their absolute difference is bright only around the end effector. Edge points of
 the difference image (pixels above a threshold, cleaned by a small opening) are the dominant
 points; their convex hull (``cv2.convexHull``) describes the gripper's range. The object that
-intersects the hull or lies inside it is the grasped object.
+intersects the hull or lies inside it is the grasped object. Changed regions smaller than
+``min_blob`` px (and than a tenth of the largest) are dropped before the hull is taken: with
+sensor noise (σ = 8 grey levels) some thousand pixels of the difference of two frames pass
+the threshold, a few dozen 2 × 2 specks of them survive the opening, and one speck far
+from the gripper stretched the hull over a neighbour (an addition to §1.5).
 
 OpenCV does the difference, threshold, morphology, hull and rasterisation; nothing is
 hand-written except the choice among several intersecting objects (largest overlap).
@@ -42,6 +46,7 @@ def gripper_hull(
     *,
     threshold: float = 25.0,
     min_points: int = 10,
+    min_blob: int = 12,
 ) -> GripperHull:
     """Convex hull of the pixels that changed between two images taken while closing.
 
@@ -53,6 +58,9 @@ def gripper_hull(
         Grey-level difference above which a pixel counts as a dominant point.
     min_points:
         Fewer changed pixels than this (after cleaning) means nothing moved: empty hull.
+    min_blob:
+        Connected changed regions smaller than this many pixels, and than a tenth of the
+        largest one, are noise: dropped (0 keeps every region).
     """
     a = check_grey_image(image_a, "image_a")
     b = check_grey_image(image_b, "image_b")
@@ -60,9 +68,17 @@ def gripper_hull(
         raise ValueError(f"the two images differ in shape: {a.shape} and {b.shape}")
     if threshold <= 0:
         raise ValueError(f"threshold must be positive, got {threshold}")
+    if isinstance(min_blob, bool) or not isinstance(min_blob, (int, np.integer)) or min_blob < 0:
+        raise ValueError(f"min_blob must be a whole number >= 0, got {min_blob!r}")
     difference = cv2.absdiff(a, b)
     mask = (difference > threshold).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+    if min_blob > 0:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n > 2:
+            areas = stats[1:, cv2.CC_STAT_AREA]
+            keep = np.concatenate(([False], areas >= min(int(min_blob), 0.1 * areas.max())))
+            mask = keep[labels].astype(np.uint8)
     v, u = np.nonzero(mask)
     points = np.stack([u, v], axis=1).astype(np.int32)
     if len(points) < min_points:
