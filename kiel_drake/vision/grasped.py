@@ -5,10 +5,14 @@ still, so their absolute difference is bright only around the end effector. Edge
 the difference image (pixels above a threshold, cleaned by a small opening) are the dominant
 points; their convex hull (``cv2.convexHull``) describes the gripper's range. The object that
 intersects the hull or lies inside it is the grasped object. Changed regions smaller than
-``min_blob`` px (and than a tenth of the largest) are dropped before the hull is taken: with
-sensor noise (σ = 8 grey levels) some thousand pixels of the difference of two frames pass
-the threshold, a few dozen 2 × 2 specks of them survive the opening, and one speck far
-from the gripper stretched the hull over a neighbour (an addition to §1.5).
+``min_blob`` px are dropped before the hull is taken (an addition to §1.5): with sensor
+noise (σ = 8 grey levels) some thousand pixels of the difference of two frames pass the
+threshold and a few dozen 2 × 2 specks of them survive the opening; after salt-and-pepper
+noise is median-filtered out of both frames, the objects' edges come out a little
+differently in each, leaving 3–9 px specks along them. One speck far from the gripper
+stretched the hull over a neighbour. The moving finger ends make regions of 20–160 px;
+when the arm hides them all, the hull is empty and the caller checks the grasp another way
+(the TaskSequencer by the finger opening).
 
 OpenCV does the difference, threshold, morphology, hull and rasterisation; nothing is
 hand-written except the choice among several intersecting objects (largest overlap).
@@ -59,8 +63,8 @@ def gripper_hull(
     min_points:
         Fewer changed pixels than this (after cleaning) means nothing moved: empty hull.
     min_blob:
-        Connected changed regions smaller than this many pixels, and than a tenth of the
-        largest one, are noise: dropped (0 keeps every region).
+        Connected changed regions smaller than this many pixels are noise: dropped (0 keeps
+        every region).
     """
     a = check_grey_image(image_a, "image_a")
     b = check_grey_image(image_b, "image_b")
@@ -75,10 +79,8 @@ def gripper_hull(
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
     if min_blob > 0:
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if n > 2:
-            areas = stats[1:, cv2.CC_STAT_AREA]
-            keep = np.concatenate(([False], areas >= min(int(min_blob), 0.1 * areas.max())))
-            mask = keep[labels].astype(np.uint8)
+        keep = np.concatenate(([False], stats[1:, cv2.CC_STAT_AREA] >= int(min_blob)))
+        mask = keep[labels].astype(np.uint8)
     v, u = np.nonzero(mask)
     points = np.stack([u, v], axis=1).astype(np.int32)
     if len(points) < min_points:
