@@ -68,3 +68,10 @@ random:
   gap: [0.010, 0.025]
   margin: 0.03
   color: [0.92, 0.9, 0.85, 1.0]
+
+# The table station at a 4 ms step instead of table.yaml's 2 ms: nothing is grasped here
+# (2 ms keeps a block from creeping in the gripper in chapter 1), and the arm's gains are
+# stable at 4 ms. Measured on `evaluate boundary --trials 10`: every seed's tool path rms
+# and max within 0.05 mm of the 2 ms run, 77 s against 128 s.
+station:
+  time_step: 0.004
