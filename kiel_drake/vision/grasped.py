@@ -14,8 +14,9 @@ stretched the hull over a neighbour. The moving finger ends make regions of 20â€
 when the arm hides them all, the hull is empty and the caller checks the grasp another way
 (the TaskSequencer by the finger opening).
 
-OpenCV does the difference, threshold, morphology, hull and rasterisation; nothing is
-hand-written except the choice among several intersecting objects (largest overlap).
+OpenCV does the difference, threshold, morphology, connected regions, hull and
+rasterisation; nothing is hand-written except the choice among several intersecting objects
+(largest overlap).
 """
 
 from __future__ import annotations
