@@ -53,13 +53,17 @@ def gripper_yaw_for_axis(axis: np.ndarray) -> float:
 
 def grasp_candidates(
     outline: np.ndarray, *, max_width: float = 0.07, min_width: float = 0.005,
-    edge_margin: float = 0.2,
+    edge_margin: float = 0.2, flat: float = 2e-4,
 ) -> list[Grasp]:
     """Every edge–vertex (or edge–edge) grasp of a flat outline (m, any orientation) that
     fits ``max_width``, best first (narrow, opposite contact near the middle of the edge).
 
-    ``edge_margin`` is the fraction of the edge length kept free at each end for the foot of
-    the opposite contact. Raises :class:`GraspError` when the outline is degenerate.
+    ``edge_margin`` is the fraction of the plate's side kept free at each end for the foot
+    of the opposite contact. The side is the run of hull points within ``flat`` (m) of a hull
+    edge's line, and the opposite contact the points within ``flat`` of the farthest: on a
+    sampled boundary (the model's, §1.4.3) a flat side is many short hull edges whose points
+    scatter by a fraction of a pixel, and with the edge alone a hexagon could have no grasp
+    at all. Raises :class:`GraspError` when the outline is degenerate.
     """
     points = np.asarray(outline, dtype=float)
     if points.ndim != 2 or points.shape[1] != 2 or len(points) < 3:
@@ -84,14 +88,21 @@ def grasp_candidates(
         width = float(depth.max())
         if not (min_width <= width <= max_width):
             continue
-        # Opposite contact: the farthest vertex, or the middle of the farthest (parallel) edge.
-        far = depth >= width - 1e-4 * max(width, 1e-3)
-        foot = float(np.mean((hull[far] - a) @ tangent)) / length
+        # The plate's side: the hull points within ``flat`` of the edge's line (the edge
+        # itself for a polygon; a run of short hull edges for a sampled boundary, whose
+        # points scatter by a fraction of a pixel). The opposite contact: the points within
+        # ``flat`` of the farthest (a vertex, or the middle of a parallel side).
+        tol = max(flat, 1e-4 * max(width, 1e-3))
+        along = (hull - a) @ tangent
+        side = along[depth <= tol]
+        lo, hi = float(min(side.min(), 0.0)), float(max(side.max(), length))
+        opposite = float(np.mean(along[depth >= width - tol]))
+        foot = (opposite - lo) / (hi - lo)
         if not (edge_margin <= foot <= 1.0 - edge_margin):
             continue
-        # Prefer narrow grasps whose opposite contact falls near the middle of the edge.
+        # Prefer narrow grasps whose opposite contact falls near the middle of the side.
         score = width * (1.0 + abs(foot - 0.5))
-        centre = a + tangent * foot * length + inward * width / 2.0
+        centre = a + tangent * opposite + inward * width / 2.0
         scored.append((score, i, Grasp(centre, gripper_yaw_for_axis(inward), width, inward)))
     scored.sort(key=lambda item: (item[0], item[1]))
     return [g for _, _, g in scored]

@@ -48,6 +48,35 @@ def _box(cx, cy, hx, hy):
                      [cx - hx, cy + hy]])
 
 
+def _sampled_hexagon(across_flats: float, step: float, jitter: float, seed: int,
+                     turn: float) -> np.ndarray:
+    """A hexagon's boundary sampled every ``step`` m with ``jitter`` m of scatter (a model's
+    sub-pixel boundary), its corners rounded as a contour's are."""
+    rng = np.random.default_rng(seed)
+    r = across_flats / np.sqrt(3.0)
+    corners = np.array([[r * np.cos(turn + k * np.pi / 3), r * np.sin(turn + k * np.pi / 3)]
+                        for k in range(6)])
+    points = []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
+        n = int(np.linalg.norm(b - a) / step)
+        for t in np.linspace(0.08, 0.92, n):
+            points.append(a + t * (b - a))
+    points = np.asarray(points)
+    return points + rng.normal(0.0, jitter, points.shape)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_sampled_hexagon_boundary_is_grasped_across_its_flats(seed):
+    """Sub-pixel scatter on a flat side must not leave a nut without a grasp (it did: every
+    hull edge's farthest point was one boundary point near a corner of the opposite side)."""
+    turn = float(np.random.default_rng(100 + seed).uniform(0, np.pi))
+    boundary = _sampled_hexagon(0.017, 0.0006, 0.00003, seed, turn)
+    candidates = grasp_candidates(boundary)
+    assert candidates, "no grasp of a 17 mm nut"
+    assert candidates[0].width == pytest.approx(0.017, abs=0.0003)
+    assert np.linalg.norm(candidates[0].center) < 0.001  # across the middle
+
+
 def test_candidates_best_first_and_footprints_sweep_beside_the_object():
     candidates = grasp_candidates(RECT, max_width=0.07)
     assert candidates[0].width == pytest.approx(0.04)
