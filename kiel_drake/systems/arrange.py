@@ -18,6 +18,7 @@ The systems are thin: the geometry is in :mod:`kiel_drake.vision` and
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -332,12 +333,16 @@ class RelationSeen:
     rotation_deg: float
 
 
-def model_symmetry(polygon: np.ndarray, tolerance: float = 0.06) -> int:
+def model_symmetry(polygon: np.ndarray, tolerance: float = 0.06, pixels: float = 1.5) -> int:
     """Largest n <= 12 such that turning the model's polygon (its vertices in image px)
-    about its centre of area by 2π/n maps every vertex within ``tolerance`` × its radius of
-    a vertex (:func:`~kiel_drake.planning.geometry.symmetry_order`): 6 for the hexagonal
-    nut seen by the camera, 2 for a rectangle, 1 for most shapes. (On the vertices, not the
-    dense contour: a hexagon's contour is nearly as close to itself turned by 45°.)"""
+    about its centre of area by 2π/n maps every vertex within ``tolerance`` × its radius,
+    or ``pixels`` px if that is more, of a vertex
+    (:func:`~kiel_drake.planning.geometry.symmetry_order`): 6 for the hexagonal nut seen by
+    the camera, 2 for a rectangle, 1 for most shapes. (On the vertices, not the dense
+    contour: a hexagon's contour is nearly as close to itself turned by 45°.) The floor in
+    pixels: the fitted corners of a small part scatter by about a pixel (the 30 mm nut,
+    15 px in radius, came out at 0.057 and at 0.076 of its radius from two modelling
+    images, so 0.06 alone made it 6-fold once and 2-fold the other time)."""
     p = np.asarray(polygon, dtype=float)
     x, y = p[:, 0], p[:, 1]
     cross = x * np.roll(y, -1) - np.roll(x, -1) * y
@@ -347,7 +352,8 @@ def model_symmetry(polygon: np.ndarray, tolerance: float = 0.06) -> int:
     centre = np.array([((x + np.roll(x, -1)) * cross).sum(), ((y + np.roll(y, -1)) * cross
                                                                ).sum()]) / (6 * area)
     q = p - centre
-    return symmetry_order(q, tolerance=tolerance * float(np.linalg.norm(q, axis=1).max()))
+    radius = float(np.linalg.norm(q, axis=1).max())
+    return symmetry_order(q, tolerance=max(tolerance * radius, pixels))
 
 
 def relation_residuals(image: np.ndarray, library: ModelLibrary, relations: RelationSet,
@@ -442,6 +448,12 @@ class SequencerStatus:
         """What the sequencer says of itself: done, grasp confirmed, and (when it verified)
         the relation seen restored."""
         return bool(self.phase == "done" and self.grasp_ok and self.verified is not False)
+
+    def __deepcopy__(self, memo) -> SequencerStatus:
+        """A new status sharing the plan, trajectories and arrangement, which are replaced,
+        never changed in place. Drake clones the abstract state on every update; a deep
+        copy of the trajectories cost 1.3 ms each time (0.4 s of a 16 s trial)."""
+        return copy.copy(self)
 
 
 class TaskSequencer(LeafSystem):

@@ -1,6 +1,7 @@
 """GraspedObjectDetector on a scripted gripper signal (no rendering)."""
 
 import numpy as np
+import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
@@ -145,3 +146,20 @@ def test_model_symmetry_from_the_seen_polygon():
     assert model_symmetry(rectangle) == 2
     triangle = np.array([[0, 0], [80, 0], [0, 60]], float)
     assert model_symmetry(triangle) == 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_small_nut_is_six_fold_though_its_corners_scatter_by_a_pixel(seed):
+    """A 15 px hexagon whose fitted corners are off by up to ~1 px (a modelled nut's came
+    out 0.076 of its radius from 6-fold, and was taken for 2-fold)."""
+    from kiel_drake.systems.arrange import model_symmetry
+
+    rng = np.random.default_rng(seed)
+    angles = np.arange(6) * np.pi / 3 + rng.uniform(0, np.pi)
+    hexagon = 15 * np.c_[np.cos(angles), np.sin(angles)] + [255, 255]
+    noisy = hexagon + rng.uniform(-0.55, 0.55, hexagon.shape)
+    assert model_symmetry(noisy) == 6
+    # A part as small whose corners are 3 px off the hexagon's is not taken for 6-fold.
+    bent = hexagon.copy()
+    bent[0] += 3.0 * (hexagon[0] - [255, 255]) / 15
+    assert model_symmetry(bent) == 1
