@@ -8,8 +8,7 @@ its centre of area) into
 - collision geometry that works for grasping: the extrusion itself where the outline is convex,
   otherwise one ``Convex`` prism per piece of a convex decomposition of the outline, and
 - the points it stands on (:meth:`FlatObjectSpec.contact_feet`): small spheres under the
-  corners of its convex hull, for point contact with the table (see
-  :mod:`kiel_drake.robot.station`).
+  pieces' corners, for point contact with the table (see :mod:`kiel_drake.robot.station`).
 
 Drake has no polygon triangulation or convex decomposition, so ear clipping and a
 Hertel–Mehlhorn merge of the ear-clipped triangles are written here by hand; OpenCV's
@@ -28,7 +27,6 @@ import numpy as np
 from pydrake.common import MemoryFile
 from pydrake.geometry import Convex, InMemoryMesh, Mesh
 from pydrake.multibody.tree import CalcSpatialInertia, SpatialInertia
-from scipy.spatial import ConvexHull
 
 __all__ = [
     "FlatObjectSpec",
@@ -231,32 +229,19 @@ class FlatObjectSpec:
             shapes.append(Convex(InMemoryMesh(mesh_file=memory)))
         return shapes
 
-    def contact_feet(self, radius: float, tolerance: float = 0.0005,
-                     most: int = 8) -> np.ndarray:
-        """(K, 3) centres of spheres of ``radius`` (m) the object stands on: at the corners
-        of the convex hull of the simplified outline (what a flat object lying on a plane
-        is supported by), at most ``most`` of them spread out by farthest-point sampling,
-        each moved ``radius`` towards the hull's vertex mean, at height ``radius`` (so the
-        spheres touch z = 0). Every foot is a contact for the solver: a disc's 18 hull
-        corners would cost three times a triangle's without standing it any better."""
+    def contact_feet(self, radius: float, tolerance: float = 0.0005) -> np.ndarray:
+        """(K, 3) centres of spheres of ``radius`` (m) the object stands on: one at each vertex
+        of each convex piece of the simplified outline, moved ``radius`` towards the piece's
+        vertex mean, at height ``radius`` (so the spheres touch z = 0)."""
         if not 0.0 < radius < self.height:
             raise ValueError(f"foot radius must be in (0, height), got {radius}")
-        if most < 3:
-            raise ValueError(f"an object needs at least 3 feet, got most={most}")
-        outline = simplified_outline(self.outline, tolerance)
-        hull = outline[ConvexHull(outline).vertices]
-        if len(hull) > most:  # farthest-point sampling, from the vertex farthest out
-            centre = hull.mean(axis=0)
-            chosen = [int(np.argmax(np.linalg.norm(hull - centre, axis=1)))]
-            gap = np.linalg.norm(hull - hull[chosen[0]], axis=1)
-            while len(chosen) < most:
-                chosen.append(int(np.argmax(gap)))
-                gap = np.minimum(gap, np.linalg.norm(hull - hull[chosen[-1]], axis=1))
-            hull = hull[sorted(chosen)]
-        toward = hull.mean(axis=0) - hull
-        toward /= np.linalg.norm(toward, axis=1, keepdims=True)
-        corners = hull + radius * toward
-        return np.column_stack((corners, np.full(len(corners), radius)))
+        feet = []
+        for piece in self._collision_outlines(tolerance):
+            toward = piece.mean(axis=0) - piece
+            toward /= np.linalg.norm(toward, axis=1, keepdims=True)
+            for x, y in piece + radius * toward:
+                feet.append((x, y, radius))
+        return np.asarray(feet, float)
 
     def _collision_outlines(self, tolerance: float) -> list[np.ndarray]:
         return convex_decomposition(simplified_outline(self.outline, tolerance))

@@ -55,33 +55,25 @@ def test_degenerate_outline_rejected(outline):
         FlatObjectSpec("bad", outline, 0.02)
 
 
-def test_contact_feet_stand_under_the_corners_of_the_hull():
+def test_contact_feet_stand_under_every_corner_of_every_piece():
     spec = FlatObjectSpec("arch", ARCH, 0.02)
     radius = 0.0005
     feet = spec.contact_feet(radius)
+    pieces = convex_decomposition(ARCH)
+    assert len(feet) == sum(len(p) for p in pieces)
     assert np.allclose(feet[:, 2], radius)  # the spheres touch z = 0
-    # the arch's hull is its outer rectangle: one foot radius inside each corner
-    (x0, y0), (x1, y1) = spec.outline.min(axis=0), spec.outline.max(axis=0)
-    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
-    assert len(feet) == 4
-    for corner in corners:
-        assert np.min(np.linalg.norm(feet[:, :2] - corner, axis=1)) == pytest.approx(radius,
-                                                                            rel=1e-4)
+    corners = np.concatenate(pieces)
+    # Each foot is radius inside its corner, towards its piece.
+    assert np.allclose(np.linalg.norm(feet[:, :2] - corners, axis=1), radius)
+    start = 0
+    for piece in pieces:  # moved towards the piece's vertex mean
+        mine = feet[start:start + len(piece), :2]
+        centre = piece.mean(axis=0)
+        assert np.all(np.linalg.norm(mine - centre, axis=1)
+                      < np.linalg.norm(piece - centre, axis=1))
+        start += len(piece)
     with pytest.raises(ValueError, match="foot radius"):
         spec.contact_feet(0.03)
-    with pytest.raises(ValueError, match="at least 3 feet"):
-        spec.contact_feet(radius, most=2)
-
-
-def test_a_disc_stands_on_a_few_feet_spread_around_it():
-    angles = np.linspace(0, 2 * np.pi, 72, endpoint=False)
-    disc = FlatObjectSpec("disc", 0.04 * np.c_[np.cos(angles), np.sin(angles)], 0.015)
-    feet = disc.contact_feet(0.0005, most=8)
-    assert len(feet) == 8
-    gaps = np.linalg.norm(feet[:, None, :2] - feet[None, :, :2], axis=2)
-    gaps[np.diag_indices(8)] = np.inf
-    assert gaps.min() > 0.8 * 2 * 0.04 * np.sin(np.pi / 8)  # nearly evenly spread
-    assert np.allclose(np.linalg.norm(feet[:, :2], axis=1), 0.04 - 0.0005, atol=2e-4)
 
 
 def test_lifted_collision_pieces_are_shorter_by_the_lift():
