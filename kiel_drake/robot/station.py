@@ -45,8 +45,6 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
-    CollisionFilterDeclaration,
-    GeometrySet,
     MakeRenderEngineVtk,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
@@ -69,7 +67,7 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import BodyIndex, PdControllerGains
+from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -244,11 +242,9 @@ def _contact_properties(friction: float = 1.0) -> ProximityProperties:
     return props
 
 
-# Flat objects stand on small spheres under their corners (point contact) where they lie on
-# what is fixed in the world (the table), and touch the fingers and each other (a part put
-# on another, a block on a riser) through compliant-hydroelastic prisms; collision filters
-# keep the feet off everything that moves and the prisms off everything fixed
-# (:func:`_filter_feet_and_prisms`). With each prism's bottom on the table as a
+# Flat objects stand on small spheres under their corners (point contact) and touch the
+# fingers and each other through compliant-hydroelastic prisms whose bottom is lifted clear
+# of the table by the spheres' diameter. With each prism's bottom on the table as a
 # hydroelastic patch, the arrangement's five-object table cost 1.5 ms of every 2 ms step at
 # rest (about 180 contact polygons for SAP; 0.18 ms without objects); on feet it is 0.6 ms,
 # the objects resting 0.1 mm lower and level to 0.06°.
@@ -264,44 +260,31 @@ def _foot_properties(friction: float = 1.0) -> ProximityProperties:
     return props
 
 
-def add_flat_object(plant: MultibodyPlant, obj: SceneObject, table_height: float
-                    ) -> tuple[list, list]:
+def add_flat_object(plant: MultibodyPlant, obj: SceneObject, table_height: float) -> None:
     """Add ``obj`` to ``plant`` as a free body with its default pose on the table: its
-    convex prisms (hydroelastic) and its feet (point contact). Returns the geometry ids
-    (prisms, feet) for :func:`_filter_feet_and_prisms`."""
+    convex prisms (hydroelastic, lifted by ``2 * FOOT_RADIUS``) and its feet (point
+    contact)."""
     spec = obj.spec()
     instance = plant.AddModelInstance(obj.name)
     body = plant.AddRigidBody(obj.name, instance, spec.spatial_inertia())
     plant.RegisterVisualGeometry(
         body, RigidTransform(), spec.visual_mesh(), f"{obj.name}_visual", np.asarray(obj.color)
     )
-    prisms = [plant.RegisterCollisionGeometry(body, RigidTransform(), piece,
-                                              f"{obj.name}_collision{k}", _contact_properties())
-              for k, piece in enumerate(spec.collision_pieces())]
-    feet = [plant.RegisterCollisionGeometry(body, RigidTransform(centre), Sphere(FOOT_RADIUS),
-                                            f"{obj.name}_foot{k}", _foot_properties())
-            for k, centre in enumerate(spec.contact_feet(FOOT_RADIUS))]
+    lift = 2 * FOOT_RADIUS
+    for k, piece in enumerate(spec.collision_pieces(lift=lift)):
+        plant.RegisterCollisionGeometry(
+            body, RigidTransform([0.0, 0.0, lift]), piece, f"{obj.name}_collision{k}",
+            _contact_properties()
+        )
+    for k, centre in enumerate(spec.contact_feet(FOOT_RADIUS)):
+        plant.RegisterCollisionGeometry(
+            body, RigidTransform(centre), Sphere(FOOT_RADIUS), f"{obj.name}_foot{k}",
+            _foot_properties()
+        )
     x, y, yaw = obj.pose
     plant.SetDefaultFloatingBaseBodyPose(
         body, RigidTransform(RollPitchYaw(0, 0, yaw), [x, y, table_height + obj.z])
     )
-    return prisms, feet
-
-
-def _filter_feet_and_prisms(plant: MultibodyPlant, scene_graph, prisms: list, feet: list
-                            ) -> None:
-    """Feet touch only geometry fixed in the world; prisms touch only what moves."""
-    if not feet:
-        return
-    fixed, moving = [], []
-    for index in range(plant.num_bodies()):
-        body = plant.get_body(BodyIndex(index))
-        (fixed if plant.IsAnchored(body) else moving).extend(
-            plant.GetCollisionGeometriesForBody(body))
-    filters = scene_graph.collision_filter_manager()
-    filters.Apply(CollisionFilterDeclaration()
-                  .ExcludeBetween(GeometrySet(feet), GeometrySet(moving))
-                  .ExcludeBetween(GeometrySet(prisms), GeometrySet(fixed)))
 
 
 def _apply_gains(plant: MultibodyPlant, instance, gains) -> None:
@@ -394,17 +377,13 @@ def build_station(
         ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
     except Exception as err:
         raise ScenarioError(f"model directives failed: {str(err).splitlines()[0]}") from None
-    prisms, feet = [], []
     for obj in scenario.objects:
-        pieces, legs = add_flat_object(plant, obj, scenario.table_height)
-        prisms += pieces
-        feet += legs
+        add_flat_object(plant, obj, scenario.table_height)
     rx90 = plant.GetModelInstanceByName("rx90")
     gripper = plant.GetModelInstanceByName("gripper")
     _apply_gains(plant, rx90, ARM_GAINS)
     _apply_gains(plant, gripper, (FINGER_GAINS,))
     plant.Finalize()
-    _filter_feet_and_prisms(plant, scene_graph, prisms, feet)
 
     q0 = np.asarray(scenario.q0, dtype=float)
     plant.SetDefaultPositions(rx90, q0)
