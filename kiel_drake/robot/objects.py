@@ -6,9 +6,7 @@ its centre of area) into
 - an extruded, watertight OBJ mesh built in memory (flat-shaded, with vertex normals, which the
   VTK renderer requires) for rendering and for the mass properties, and
 - collision geometry that works for grasping: the extrusion itself where the outline is convex,
-  otherwise one ``Convex`` prism per piece of a convex decomposition of the outline, and
-- the points it stands on (:meth:`FlatObjectSpec.contact_feet`): small spheres under the
-  pieces' corners, for point contact with the table (see :mod:`kiel_drake.robot.station`).
+  otherwise one ``Convex`` prism per piece of a convex decomposition of the outline.
 
 Drake has no polygon triangulation or convex decomposition, so ear clipping and a
 Hertel–Mehlhorn merge of the ear-clipped triangles are written here by hand; OpenCV's
@@ -211,40 +209,20 @@ class FlatObjectSpec:
         text = extruded_obj(self.outline, self.height)
         return Mesh(InMemoryMesh(mesh_file=MemoryFile(text, ".obj", f"{self.name}.obj")))
 
-    def collision_pieces(self, tolerance: float = 0.0005, lift: float = 0.0) -> list[Convex]:
+    def collision_pieces(self, tolerance: float = 0.0005) -> list[Convex]:
         """Convex prisms covering the object (one when the outline is convex).
 
         The outline is first simplified to within ``tolerance`` (m) by Douglas–Peucker
         (``cv2.approxPolyDP``): a disc of 72 vertices becomes about 18, which keeps the
-        hydroelastic contact computation several times cheaper at no visible cost. With
-        ``lift`` > 0 each prism spans ``lift`` .. ``height`` (its bottom clear of what the
-        object lies on, which then touches only the :meth:`contact_feet`).
+        hydroelastic contact computation several times cheaper at no visible cost.
         """
-        if not 0.0 <= lift < self.height:
-            raise ValueError(f"lift must be in [0, height), got {lift}")
         shapes = []
-        for k, piece in enumerate(self._collision_outlines(tolerance)):
-            text = extruded_obj(piece, self.height - lift)
+        for k, piece in enumerate(convex_decomposition(simplified_outline(self.outline,
+                                                                          tolerance))):
+            text = extruded_obj(piece, self.height)
             memory = MemoryFile(text, ".obj", f"{self.name}_piece{k}.obj")
             shapes.append(Convex(InMemoryMesh(mesh_file=memory)))
         return shapes
-
-    def contact_feet(self, radius: float, tolerance: float = 0.0005) -> np.ndarray:
-        """(K, 3) centres of spheres of ``radius`` (m) the object stands on: one at each vertex
-        of each convex piece of the simplified outline, moved ``radius`` towards the piece's
-        vertex mean, at height ``radius`` (so the spheres touch z = 0)."""
-        if not 0.0 < radius < self.height:
-            raise ValueError(f"foot radius must be in (0, height), got {radius}")
-        feet = []
-        for piece in self._collision_outlines(tolerance):
-            toward = piece.mean(axis=0) - piece
-            toward /= np.linalg.norm(toward, axis=1, keepdims=True)
-            for x, y in piece + radius * toward:
-                feet.append((x, y, radius))
-        return np.asarray(feet, float)
-
-    def _collision_outlines(self, tolerance: float) -> list[np.ndarray]:
-        return convex_decomposition(simplified_outline(self.outline, tolerance))
 
     def spatial_inertia(self) -> SpatialInertia:
         """Mass properties of the solid extrusion about the body origin (outline origin, z = 0)."""

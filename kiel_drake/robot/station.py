@@ -51,7 +51,6 @@ from pydrake.geometry import (
     ProximityProperties,
     RenderEngineVtkParams,
     Role,
-    Sphere,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import (
@@ -242,44 +241,17 @@ def _contact_properties(friction: float = 1.0) -> ProximityProperties:
     return props
 
 
-# Flat objects stand on small spheres under their corners (point contact) and touch the
-# fingers and each other through compliant-hydroelastic prisms whose bottom is lifted clear
-# of the table by the spheres' diameter. With each prism's bottom on the table as a
-# hydroelastic patch, the arrangement's five-object table cost 1.5 ms of every 2 ms step at
-# rest (about 180 contact polygons for SAP; 0.18 ms without objects); on feet it is 0.6 ms,
-# the objects resting 0.1 mm lower and level to 0.06°.
-FOOT_RADIUS = 0.0005
-FOOT_STIFFNESS = 1.0e6  # N/m per foot (point contact); SAP treats it as near rigid
-
-
-def _foot_properties(friction: float = 1.0) -> ProximityProperties:
-    """Point contact (no hydroelastic representation) for an object's feet."""
-    props = ProximityProperties()
-    AddContactMaterial(dissipation=3.0, point_stiffness=FOOT_STIFFNESS,
-                       friction=CoulombFriction(friction, friction), properties=props)
-    return props
-
-
 def add_flat_object(plant: MultibodyPlant, obj: SceneObject, table_height: float) -> None:
-    """Add ``obj`` to ``plant`` as a free body with its default pose on the table: its
-    convex prisms (hydroelastic, lifted by ``2 * FOOT_RADIUS``) and its feet (point
-    contact)."""
+    """Add ``obj`` to ``plant`` as a free body with its default pose on the table."""
     spec = obj.spec()
     instance = plant.AddModelInstance(obj.name)
     body = plant.AddRigidBody(obj.name, instance, spec.spatial_inertia())
     plant.RegisterVisualGeometry(
         body, RigidTransform(), spec.visual_mesh(), f"{obj.name}_visual", np.asarray(obj.color)
     )
-    lift = 2 * FOOT_RADIUS
-    for k, piece in enumerate(spec.collision_pieces(lift=lift)):
+    for k, piece in enumerate(spec.collision_pieces()):
         plant.RegisterCollisionGeometry(
-            body, RigidTransform([0.0, 0.0, lift]), piece, f"{obj.name}_collision{k}",
-            _contact_properties()
-        )
-    for k, centre in enumerate(spec.contact_feet(FOOT_RADIUS)):
-        plant.RegisterCollisionGeometry(
-            body, RigidTransform(centre), Sphere(FOOT_RADIUS), f"{obj.name}_foot{k}",
-            _foot_properties()
+            body, RigidTransform(), piece, f"{obj.name}_collision{k}", _contact_properties()
         )
     x, y, yaw = obj.pose
     plant.SetDefaultFloatingBaseBodyPose(

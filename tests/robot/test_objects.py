@@ -53,35 +53,3 @@ def test_mass_properties():
 def test_degenerate_outline_rejected(outline):
     with pytest.raises(ValueError):
         FlatObjectSpec("bad", outline, 0.02)
-
-
-def test_contact_feet_stand_under_every_corner_of_every_piece():
-    spec = FlatObjectSpec("arch", ARCH, 0.02)
-    radius = 0.0005
-    feet = spec.contact_feet(radius)
-    pieces = convex_decomposition(ARCH)
-    assert len(feet) == sum(len(p) for p in pieces)
-    assert np.allclose(feet[:, 2], radius)  # the spheres touch z = 0
-    corners = np.concatenate(pieces)
-    # Each foot is radius inside its corner, towards its piece.
-    assert np.allclose(np.linalg.norm(feet[:, :2] - corners, axis=1), radius)
-    start = 0
-    for piece in pieces:  # moved towards the piece's vertex mean
-        mine = feet[start:start + len(piece), :2]
-        centre = piece.mean(axis=0)
-        assert np.all(np.linalg.norm(mine - centre, axis=1)
-                      < np.linalg.norm(piece - centre, axis=1))
-        start += len(piece)
-    with pytest.raises(ValueError, match="foot radius"):
-        spec.contact_feet(0.03)
-
-
-def test_lifted_collision_pieces_are_shorter_by_the_lift():
-    spec = FlatObjectSpec("box", np.array([[-0.03, -0.02], [0.03, -0.02], [0.03, 0.02],
-                                           [-0.03, 0.02]]), 0.02)
-    (piece,) = spec.collision_pieces(lift=0.001)  # the station poses it at z = lift
-    hull = piece.GetConvexHull()
-    z = np.array([hull.vertex(i)[2] for i in range(hull.num_vertices())])
-    assert np.isclose(z.min(), 0.0) and np.isclose(z.max(), 0.019)
-    with pytest.raises(ValueError, match="lift"):
-        spec.collision_pieces(lift=0.02)
