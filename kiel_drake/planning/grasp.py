@@ -59,11 +59,17 @@ def grasp_candidates(
     fits ``max_width``, best first (narrow, opposite contact near the middle of the edge).
 
     ``edge_margin`` is the fraction of the plate's side kept free at each end for the foot
-    of the opposite contact. The side is the run of hull points within ``flat`` (m) of a hull
-    edge's line, and the opposite contact the points within ``flat`` of the farthest: on a
-    sampled boundary (the model's, §1.4.3) a flat side is many short hull edges whose points
-    scatter by a fraction of a pixel, and with the edge alone a hexagon could have no grasp
-    at all. Raises :class:`GraspError` when the outline is degenerate.
+    of the opposite contact. The plate's side is a hull edge, and the opposite contact the
+    farthest hull point(s). When that finds no grasp, the side is taken as the run of hull
+    points within ``flat`` (m) of the edge's line and the opposite contact as the points
+    within ``flat`` of the farthest: on a sampled boundary (the model's, §1.4.3) a flat
+    side is many short hull edges whose points scatter by a fraction of a pixel, and with
+    the edge alone a hexagonal nut modelled from one image had no grasp at all (with
+    another image it had two). The exact rule comes first because which of a nut's equal
+    pairs of flats is taken matters: closing the jaws turns a nut by up to 0.5° one way or
+    the other, and with the pair the wider rule picks the nut lying on top was placed
+    0.45–0.98° off instead of 0.01–0.4° (evaluate arrange, seeds 100–119).
+    Raises :class:`GraspError` when the outline is degenerate.
     """
     points = np.asarray(outline, dtype=float)
     if points.ndim != 2 or points.shape[1] != 2 or len(points) < 3:
@@ -74,6 +80,16 @@ def grasp_candidates(
         hull = points[ConvexHull(points).vertices]  # counter-clockwise
     except Exception:
         raise GraspError("outline is degenerate (no area)") from None
+    for tolerance in (0.0, float(flat)):
+        found = _scored_grasps(hull, max_width, min_width, edge_margin, tolerance)
+        if found:
+            return found
+    return []
+
+
+def _scored_grasps(hull: np.ndarray, max_width: float, min_width: float, edge_margin: float,
+                   flat: float) -> list[Grasp]:
+    """:func:`grasp_candidates` on a counter-clockwise hull with side tolerance ``flat``."""
     scored: list[tuple[float, int, Grasp]] = []
     n = len(hull)
     for i in range(n):
@@ -88,14 +104,15 @@ def grasp_candidates(
         width = float(depth.max())
         if not (min_width <= width <= max_width):
             continue
-        # The plate's side: the hull points within ``flat`` of the edge's line (the edge
-        # itself for a polygon; a run of short hull edges for a sampled boundary, whose
-        # points scatter by a fraction of a pixel). The opposite contact: the points within
-        # ``flat`` of the farthest (a vertex, or the middle of a parallel side).
+        # The plate's side: the hull points within ``tol`` of the edge's line; the opposite
+        # contact: the points within ``tol`` of the farthest (a vertex, or the middle of a
+        # parallel side).
         tol = max(flat, 1e-4 * max(width, 1e-3))
         along = (hull - a) @ tangent
-        side = along[depth <= tol]
-        lo, hi = float(min(side.min(), 0.0)), float(max(side.max(), length))
+        lo, hi = 0.0, length  # the exact rule: the side is the edge
+        if flat > 0.0:
+            side = along[depth <= tol]
+            lo, hi = float(min(side.min(), 0.0)), float(max(side.max(), length))
         opposite = float(np.mean(along[depth >= width - tol]))
         foot = (opposite - lo) / (hi - lo)
         if not (edge_margin <= foot <= 1.0 - edge_margin):

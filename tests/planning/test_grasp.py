@@ -66,15 +66,32 @@ def _sampled_hexagon(across_flats: float, step: float, jitter: float, seed: int,
 
 
 @pytest.mark.parametrize("seed", range(8))
-def test_a_sampled_hexagon_boundary_is_grasped_across_its_flats(seed):
+def test_a_sampled_hexagon_boundary_always_has_a_grasp(seed):
     """Sub-pixel scatter on a flat side must not leave a nut without a grasp (it did: every
-    hull edge's farthest point was one boundary point near a corner of the opposite side)."""
+    hull edge's farthest point was one boundary point near a corner of the opposite side);
+    where the edge rule finds none, the side rule grasps it across its flats."""
+    from kiel_drake.planning.grasp import _scored_grasps
+    from scipy.spatial import ConvexHull
+
     turn = float(np.random.default_rng(100 + seed).uniform(0, np.pi))
     boundary = _sampled_hexagon(0.017, 0.0006, 0.00003, seed, turn)
     candidates = grasp_candidates(boundary)
     assert candidates, "no grasp of a 17 mm nut"
-    assert candidates[0].width == pytest.approx(0.017, abs=0.0003)
-    assert np.linalg.norm(candidates[0].center) < 0.001  # across the middle
+    assert all(0.0165 <= g.width <= 0.0200 for g in candidates)  # across flats or corners
+    hull = boundary[ConvexHull(boundary).vertices]
+    wide = _scored_grasps(hull, 0.07, 0.005, 0.2, 2e-4)
+    assert wide[0].width == pytest.approx(0.017, abs=0.0003)
+    assert np.linalg.norm(wide[0].center) < 0.001  # across the middle
+    if not _scored_grasps(hull, 0.07, 0.005, 0.2, 0.0):
+        assert candidates[0].width == wide[0].width
+
+
+def test_the_edge_rule_comes_first_on_polygons():
+    """On a polygon the side rule is not needed and not used: the candidates are those of
+    the edge rule (the rectangle's two narrow axes, centred)."""
+    candidates = grasp_candidates(RECT, max_width=0.07)
+    assert [round(g.width, 6) for g in candidates] == [0.04, 0.04]
+    assert all(np.linalg.norm(g.center) < 1e-9 for g in candidates)
 
 
 def test_candidates_best_first_and_footprints_sweep_beside_the_object():
