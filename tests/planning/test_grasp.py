@@ -70,8 +70,9 @@ def test_a_sampled_hexagon_boundary_always_has_a_grasp(seed):
     """Sub-pixel scatter on a flat side must not leave a nut without a grasp (it did: every
     hull edge's farthest point was one boundary point near a corner of the opposite side);
     where the edge rule finds none, the side rule grasps it across its flats."""
-    from kiel_drake.planning.grasp import _scored_grasps
     from scipy.spatial import ConvexHull
+
+    from kiel_drake.planning.grasp import _scored_grasps
 
     turn = float(np.random.default_rng(100 + seed).uniform(0, np.pi))
     boundary = _sampled_hexagon(0.017, 0.0006, 0.00003, seed, turn)
