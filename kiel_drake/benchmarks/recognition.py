@@ -517,6 +517,7 @@ def run(
     n_models = n_distr = 0
     correct = false_acc = missed = 0
     rot_err: list[float] = []
+    rot_by_model: dict[str, list[float]] = {}
     cen_err: list[float] = []
     turning_scores = []
     hu_scores = []
@@ -545,6 +546,7 @@ def run(
                     correct += 1
                     order = SYMMETRY_ORDER.get(t.name, 1)
                     rot_err.append(np.degrees(_angle_error(r.rotation, t.rotation, order)))
+                    rot_by_model.setdefault(t.name, []).append(rot_err[-1])
                     cen_err.append(float(np.hypot(*(r.centroid - t.centroid))))
             elif r.model is not None:
                 false_acc += 1
@@ -571,6 +573,10 @@ def run(
     row("rotation error mean", "turning d_O (defaults)",
         float(np.mean(rot_err)) if rot_err else float("nan"), "deg",
         f"max {max(rot_err):.3f}" if rot_err else "")
+    for name in sorted(rot_by_model):  # small parts are where the rotation is weakest
+        errs = rot_by_model[name]
+        row(f"rotation error mean, {name}", "turning d_O (defaults)", float(np.mean(errs)),
+            "deg", f"max {max(errs):.3f}; {len(errs)} instances")
     row("centroid error mean", "turning d_O (defaults)",
         float(np.mean(cen_err)) if cen_err else float("nan"), "px",
         f"max {max(cen_err):.3f}" if cen_err else "")

@@ -239,6 +239,14 @@ def test_benchmark_core_runs_on_a_tiny_set():
     assert by[("model instances", "-")] == n_models >= 3
     assert by[("correct model", "turning d_O (defaults)")] == 100.0
     assert by[("false accepts", "turning d_O (defaults)")] == 0
+    # one rotation row per model seen, their instances adding up to the models recognised
+    per_model = [r for r in rows if r["metric"].startswith("rotation error mean, ")]
+    assert per_model and {r["metric"][len("rotation error mean, "):] for r in per_model} <= set(
+        MODEL_NAMES)
+    assert sum(int(r["note"].split("; ")[1].split()[0]) for r in per_model) == n_models
+    overall = next(r for r in rows if r["metric"] == "rotation error mean")
+    assert max(float(r["note"].split()[1].rstrip(";")) for r in per_model) == pytest.approx(
+        float(overall["note"].split()[1]), abs=1e-3)
     with pytest.raises(ValueError, match="model_images"):
         bench.run(images=images)
     # ground truth may also be given as plain tuples
