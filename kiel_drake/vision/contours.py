@@ -501,7 +501,9 @@ def _polish(
 
     The rounding of an anti-aliased, blurred corner makes Douglas–Peucker cut it with a
     short *chamfer* edge (or put the vertex a little inside). Here an edge is a chamfer when
-    it is shorter than 10 px and than 0.4 × either neighbour. Every other edge at least
+    it is shorter than 10 px and than 0.4 × either neighbour; two short edges in a row are
+    chamfers when together they are one by that rule (the notch an anti-aliased acute tip
+    can leave). Every other edge at least
     ``max(4, 3 ε)`` px long gets a total-least-squares line through the boundary points
     along it (2 px trimmed at both ends); it counts as *straight* when the RMS residual is
     at most ε/4 (chords of arcs are not). Where two consecutive non-chamfer edges with lines
@@ -533,6 +535,12 @@ def _polish_prepare(
     chord = np.hypot(*(_nxt(poly) - poly).T)
     neighbour = np.minimum(_prv(chord), _nxt(chord))
     chamfer = (chord < 10.0) & (chord < 0.4 * neighbour)
+    if n >= 4:
+        # two short edges in a row (the notch an anti-aliased acute tip can leave) are a
+        # chamfer together when, taken as one edge, they are one by the rule above
+        pair = chord + _nxt(chord)
+        two = (pair < 10.0) & (pair < 0.4 * np.minimum(_prv(chord), _nxt(_nxt(chord))))
+        chamfer |= two | _prv(two)
     if chamfer.all():
         return None
     step = np.hypot(*(_nxt(boundary) - boundary).T)

@@ -330,3 +330,19 @@ def test_polygons_of_several_objects_at_once_as_one_by_one(scene):
         if tf is not None:
             np.testing.assert_array_equal(tf.angles, ref_tf.angles)
     assert together[-1][1] is None  # no simple polygon of a figure eight
+
+
+def test_an_acute_tip_notched_by_two_short_edges_is_one_corner():
+    """A drawn scene whose triangle's acute tip zigzags on the sub-pixel boundary: Douglas–
+    Peucker leaves a notch of two short edges there (5 vertices before the two-edge chamfer
+    rule); the corner is restored from the lines of the two long edges."""
+    from kiel_drake.benchmarks.recognition import random_scene
+
+    rng = np.random.default_rng(1008)
+    truths = random_scene(rng, [*SHAPES, "screw_nut"], scale_range=(0.5, 1.0))
+    objects = extract_objects(render_scene(truths, rng=rng))
+    near = [o for o in objects if np.hypot(*(o.centroid - [440.0, 110.0])) < 25.0]
+    assert len(near) == 1
+    assert near[0].polygon.shape[0] == 3
+    tip = near[0].polygon[np.argmin(near[0].polygon[:, 1])]
+    assert np.hypot(*(tip - [478.6, 70.8])) < 1.0
