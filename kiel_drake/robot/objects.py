@@ -6,7 +6,10 @@ its centre of area) into
 - an extruded, watertight OBJ mesh built in memory (flat-shaded, with vertex normals, which the
   VTK renderer requires) for rendering and for the mass properties, and
 - collision geometry that works for grasping: the extrusion itself where the outline is convex,
-  otherwise one ``Convex`` prism per piece of a convex decomposition of the outline.
+  otherwise one ``Convex`` prism per piece of a convex decomposition of the outline, and
+- the points it stands on (:meth:`FlatObjectSpec.contact_feet`): small spheres under the
+  corners of its convex hull, for point contact with the table (see
+  :mod:`kiel_drake.robot.station`).
 
 Drake has no polygon triangulation or convex decomposition, so ear clipping and a
 Hertel–Mehlhorn merge of the ear-clipped triangles are written here by hand; OpenCV's
@@ -25,6 +28,7 @@ import numpy as np
 from pydrake.common import MemoryFile
 from pydrake.geometry import Convex, InMemoryMesh, Mesh
 from pydrake.multibody.tree import CalcSpatialInertia, SpatialInertia
+from scipy.spatial import ConvexHull
 
 __all__ = [
     "FlatObjectSpec",
@@ -209,20 +213,53 @@ class FlatObjectSpec:
         text = extruded_obj(self.outline, self.height)
         return Mesh(InMemoryMesh(mesh_file=MemoryFile(text, ".obj", f"{self.name}.obj")))
 
-    def collision_pieces(self, tolerance: float = 0.0005) -> list[Convex]:
+    def collision_pieces(self, tolerance: float = 0.0005, lift: float = 0.0) -> list[Convex]:
         """Convex prisms covering the object (one when the outline is convex).
 
         The outline is first simplified to within ``tolerance`` (m) by Douglas–Peucker
         (``cv2.approxPolyDP``): a disc of 72 vertices becomes about 18, which keeps the
-        hydroelastic contact computation several times cheaper at no visible cost.
+        hydroelastic contact computation several times cheaper at no visible cost. With
+        ``lift`` > 0 each prism spans ``lift`` .. ``height`` (its bottom clear of what the
+        object lies on, which then touches only the :meth:`contact_feet`).
         """
+        if not 0.0 <= lift < self.height:
+            raise ValueError(f"lift must be in [0, height), got {lift}")
         shapes = []
-        for k, piece in enumerate(convex_decomposition(simplified_outline(self.outline,
-                                                                          tolerance))):
-            text = extruded_obj(piece, self.height)
+        for k, piece in enumerate(self._collision_outlines(tolerance)):
+            text = extruded_obj(piece, self.height - lift)
             memory = MemoryFile(text, ".obj", f"{self.name}_piece{k}.obj")
             shapes.append(Convex(InMemoryMesh(mesh_file=memory)))
         return shapes
+
+    def contact_feet(self, radius: float, tolerance: float = 0.0005,
+                     most: int = 8) -> np.ndarray:
+        """(K, 3) centres of spheres of ``radius`` (m) the object stands on: at the corners
+        of the convex hull of the simplified outline (what a flat object lying on a plane
+        is supported by), at most ``most`` of them spread out by farthest-point sampling,
+        each moved ``radius`` towards the hull's vertex mean, at height ``radius`` (so the
+        spheres touch z = 0). Every foot is a contact for the solver: a disc's 18 hull
+        corners would cost three times a triangle's without standing it any better."""
+        if not 0.0 < radius < self.height:
+            raise ValueError(f"foot radius must be in (0, height), got {radius}")
+        if most < 3:
+            raise ValueError(f"an object needs at least 3 feet, got most={most}")
+        outline = simplified_outline(self.outline, tolerance)
+        hull = outline[ConvexHull(outline).vertices]
+        if len(hull) > most:  # farthest-point sampling, from the vertex farthest out
+            centre = hull.mean(axis=0)
+            chosen = [int(np.argmax(np.linalg.norm(hull - centre, axis=1)))]
+            gap = np.linalg.norm(hull - hull[chosen[0]], axis=1)
+            while len(chosen) < most:
+                chosen.append(int(np.argmax(gap)))
+                gap = np.minimum(gap, np.linalg.norm(hull - hull[chosen[-1]], axis=1))
+            hull = hull[sorted(chosen)]
+        toward = hull.mean(axis=0) - hull
+        toward /= np.linalg.norm(toward, axis=1, keepdims=True)
+        corners = hull + radius * toward
+        return np.column_stack((corners, np.full(len(corners), radius)))
+
+    def _collision_outlines(self, tolerance: float) -> list[np.ndarray]:
+        return convex_decomposition(simplified_outline(self.outline, tolerance))
 
     def spatial_inertia(self) -> SpatialInertia:
         """Mass properties of the solid extrusion about the body origin (outline origin, z = 0)."""

@@ -45,12 +45,15 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
+    CollisionFilterDeclaration,
+    GeometrySet,
     MakeRenderEngineVtk,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     ProximityProperties,
     RenderEngineVtkParams,
     Role,
+    Sphere,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import (
@@ -66,7 +69,7 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import PdControllerGains
+from pydrake.multibody.tree import BodyIndex, PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -143,6 +146,10 @@ class Scenario:
     directives: list[ModelDirective] = field(default_factory=list)
     cameras: list[CameraConfig] = field(default_factory=list)
     time_step: float = 0.002
+    #: SAP's near-rigid threshold β (Drake's ``MultibodyPlantConfig``; Drake's default 1):
+    #: contacts stiffer than the step resolves are regularised by β²; the table scenes use
+    #: 0.5 (``table.yaml``: the objects' feet then sink 0.01 mm, not 0.1 mm).
+    sap_near_rigid_threshold: float = 1.0
     table_height: float = 0.0
     q0: list[float] = field(default_factory=lambda: [0.0] * 6)
     gripper_opening0: float = 0.06
@@ -164,6 +171,8 @@ class Scenario:
             fail(where, f"{prefix}directives", "no model directives")
         check_number(self.time_step, where, f"{prefix}time_step", low=0.0, high=0.01,
                      low_open=True)
+        check_number(self.sap_near_rigid_threshold, where,
+                     f"{prefix}sap_near_rigid_threshold", low=0.0, high=1.0, low_open=True)
         check_number(self.table_height, where, f"{prefix}table_height", low=-1.0, high=1.0)
         q0 = check_vector(self.q0, where, f"{prefix}q0", 6)
         outside = [k for k in range(6) if not Q_LOWER[k] <= q0[k] <= Q_UPPER[k]]
@@ -241,22 +250,69 @@ def _contact_properties(friction: float = 1.0) -> ProximityProperties:
     return props
 
 
-def add_flat_object(plant: MultibodyPlant, obj: SceneObject, table_height: float) -> None:
-    """Add ``obj`` to ``plant`` as a free body with its default pose on the table."""
+# Flat objects stand on small spheres under the corners of their convex hull (point contact)
+# where they lie on what is fixed in the world (the table), and touch the fingers and each
+# other (a part put on another, a block on a riser) through compliant-hydroelastic prisms;
+# collision filters keep the feet off everything that moves and the prisms off everything
+# fixed (:func:`_filter_feet_and_prisms`). With each prism's bottom on the table as a
+# hydroelastic patch, the arrangement's five-object table cost 1.5 ms of every 2 ms step at
+# rest (about 180 contact polygons for SAP; 0.18 ms without objects); on feet it is 0.35 ms.
+# SAP treats the feet as near rigid (any stiffness above ~13 N/m is, for parts of 20-40 g at
+# 2 ms), so their sink is set by the regularisation: 0.1 mm with Drake's defaults, 0.012 mm
+# and level to 0.01° without relaxation time and with ``sap_near_rigid_threshold: 0.5``
+# (table.yaml), about where the hydroelastic patches held them (0.01-0.04 mm).
+FOOT_RADIUS = 0.0005
+FOOT_STIFFNESS = 1.0e6  # N/m per foot (point contact); SAP treats it as near rigid
+
+
+def _foot_properties(friction: float = 1.0) -> ProximityProperties:
+    """Point contact (no hydroelastic representation) for an object's feet; no relaxation
+    time (SAP's near-rigid regime damps them), which halves their sink."""
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=3.0, point_stiffness=FOOT_STIFFNESS,
+                       friction=CoulombFriction(friction, friction), properties=props)
+    props.AddProperty("material", "relaxation_time", 0.0)
+    return props
+
+
+def add_flat_object(plant: MultibodyPlant, obj: SceneObject, table_height: float
+                    ) -> tuple[list, list]:
+    """Add ``obj`` to ``plant`` as a free body with its default pose on the table: its
+    convex prisms (hydroelastic) and its feet (point contact). Returns the geometry ids
+    (prisms, feet) for :func:`_filter_feet_and_prisms`."""
     spec = obj.spec()
     instance = plant.AddModelInstance(obj.name)
     body = plant.AddRigidBody(obj.name, instance, spec.spatial_inertia())
     plant.RegisterVisualGeometry(
         body, RigidTransform(), spec.visual_mesh(), f"{obj.name}_visual", np.asarray(obj.color)
     )
-    for k, piece in enumerate(spec.collision_pieces()):
-        plant.RegisterCollisionGeometry(
-            body, RigidTransform(), piece, f"{obj.name}_collision{k}", _contact_properties()
-        )
+    prisms = [plant.RegisterCollisionGeometry(body, RigidTransform(), piece,
+                                              f"{obj.name}_collision{k}", _contact_properties())
+              for k, piece in enumerate(spec.collision_pieces())]
+    feet = [plant.RegisterCollisionGeometry(body, RigidTransform(centre), Sphere(FOOT_RADIUS),
+                                            f"{obj.name}_foot{k}", _foot_properties())
+            for k, centre in enumerate(spec.contact_feet(FOOT_RADIUS))]
     x, y, yaw = obj.pose
     plant.SetDefaultFloatingBaseBodyPose(
         body, RigidTransform(RollPitchYaw(0, 0, yaw), [x, y, table_height + obj.z])
     )
+    return prisms, feet
+
+
+def _filter_feet_and_prisms(plant: MultibodyPlant, scene_graph, prisms: list, feet: list
+                            ) -> None:
+    """Feet touch only geometry fixed in the world; prisms touch only what moves."""
+    if not feet:
+        return
+    fixed, moving = [], []
+    for index in range(plant.num_bodies()):
+        body = plant.get_body(BodyIndex(index))
+        (fixed if plant.IsAnchored(body) else moving).extend(
+            plant.GetCollisionGeometriesForBody(body))
+    filters = scene_graph.collision_filter_manager()
+    filters.Apply(CollisionFilterDeclaration()
+                  .ExcludeBetween(GeometrySet(feet), GeometrySet(moving))
+                  .ExcludeBetween(GeometrySet(prisms), GeometrySet(fixed)))
 
 
 def _apply_gains(plant: MultibodyPlant, instance, gains) -> None:
@@ -339,6 +395,7 @@ def build_station(
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(time_step=scenario.time_step, discrete_contact_approximation="sap",
+                             sap_near_rigid_threshold=scenario.sap_near_rigid_threshold,
                              use_sampled_output_ports=False),
         builder,
     )
@@ -349,13 +406,17 @@ def build_station(
         ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
     except Exception as err:
         raise ScenarioError(f"model directives failed: {str(err).splitlines()[0]}") from None
+    prisms, feet = [], []
     for obj in scenario.objects:
-        add_flat_object(plant, obj, scenario.table_height)
+        pieces, legs = add_flat_object(plant, obj, scenario.table_height)
+        prisms += pieces
+        feet += legs
     rx90 = plant.GetModelInstanceByName("rx90")
     gripper = plant.GetModelInstanceByName("gripper")
     _apply_gains(plant, rx90, ARM_GAINS)
     _apply_gains(plant, gripper, (FINGER_GAINS,))
     plant.Finalize()
+    _filter_feet_and_prisms(plant, scene_graph, prisms, feet)
 
     q0 = np.asarray(scenario.q0, dtype=float)
     plant.SetDefaultPositions(rx90, q0)

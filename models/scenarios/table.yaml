@@ -32,6 +32,9 @@ cameras:
 # 2 ms: at 4 ms a block creeps twice as far in the grasp (0.15 vs 0.07 mm per pick and
 # place), which the calibration by robot placements and the relation errors feel.
 time_step: 0.002
+# The flat objects stand on point-contact feet (kiel_drake/robot/station.py), which SAP
+# regularises as near rigid; at 0.5 they sink 0.012 mm (0.1 mm at Drake's default 1.0).
+sap_near_rigid_threshold: 0.5
 table_height: 0.0
 q0: [0.0, -0.3, 2.1, 0.0, 1.3, 0.0]
 objects: []

@@ -55,3 +55,42 @@ def test_station_holds_commanded_pose_and_renders(station_and_scenario):
     # The bright block shows in the overhead image against the darker table.
     grey = image.data[..., :3].mean(axis=2)
     assert grey.max() > grey.mean() + 40
+
+
+def test_objects_stand_on_feet_on_the_table_and_on_prisms_on_each_other():
+    """A block on the table touches it only through its point-contact feet; a block put on
+    it touches it through the hydroelastic prisms (a patch), its feet filtered off."""
+    from kiel_drake.robot.station import load_scenario
+
+    scenario = load_scenario()
+    for camera in scenario.cameras:
+        camera.width = camera.height = 32
+        camera.focal.x = camera.focal.y = 940.0 * 32 / 512
+    square = [[-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]]
+    scenario.objects = [
+        SceneObject(name="low", outline=square, pose=[0.6, 0.0, 0.0], height=0.02),
+        SceneObject(name="high", outline=[[-0.02, -0.015], [0.02, -0.015], [0.02, 0.015],
+                                           [-0.02, 0.015]], pose=[0.6, 0.0, 0.3],
+                    height=0.015, z=0.02)]
+    station = build_station(scenario)
+    context = station.CreateDefaultContext()
+    station.GetInputPort("rx90.position").FixValue(context, np.asarray(scenario.q0))
+    station.GetInputPort("gripper.position").FixValue(context, [0.05])
+    Simulator(station, context).AdvanceTo(0.5)
+    contacts = station.GetOutputPort("contact_results").Eval(context)
+    plant = station_plant(station)
+    point_bodies = set()
+    for i in range(contacts.num_point_pair_contacts()):
+        info = contacts.point_pair_contact_info(i)
+        point_bodies.add(frozenset((plant.get_body(info.bodyA_index()).name(),
+                                    plant.get_body(info.bodyB_index()).name())))
+    hydro_bodies = set()
+    for i in range(contacts.num_hydroelastic_contacts()):
+        surface = contacts.hydroelastic_contact_info(i).contact_surface()
+        hydro_bodies.add(surface.num_faces() > 0)
+    assert point_bodies == {frozenset(("low", "table_top"))}
+    assert contacts.num_hydroelastic_contacts() == 1 and hydro_bodies == {True}
+    poses = station.GetOutputPort("body_poses").Eval(context)
+    low = poses[int(plant.GetBodyByName("low").index())].translation()
+    high = poses[int(plant.GetBodyByName("high").index())].translation()
+    assert abs(low[2]) < 3e-4 and abs(high[2] - 0.02) < 5e-4
