@@ -465,7 +465,7 @@ class TaskSequencer(LeafSystem):
         arrangement ───→│               │──→ rx90.position
         grasp_record ──→│               │──→ gripper.position
         frame_ok ──────→│ TaskSequencer │──→ status
-        relation_check →│               │
+        relation_check →│               │──→ camera_wanted
                         └───────────────┘
 
     The ``arrangement`` input is evaluated only once, at ``look_time``, with the arm at its
@@ -480,6 +480,10 @@ class TaskSequencer(LeafSystem):
     more. With the optional ``relation_check`` input (a :class:`RelationChecker`), the arm
     back home, the next good frame is looked at and the relation must be seen restored
     within ``position_tolerance`` mm and ``rotation_tolerance`` degrees.
+
+    ``camera_wanted`` (bool) is True while a decision may need the camera's frame: before
+    and at the look, from 0.3 s before the fingers close until the grasp check's last
+    chance, and in the look afterwards (a FrameMonitor's ``watch``).
     """
 
     def __init__(self, q_home: np.ndarray, *, grasp_height: float, opening: float = 0.065,
@@ -506,6 +510,8 @@ class TaskSequencer(LeafSystem):
         self.DeclareVectorOutputPort("rx90.position", 6, self._calc_q, tickets)
         self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper, tickets)
         self.DeclareStateOutputPort("status", self._status)
+        self.DeclareAbstractOutputPort("camera_wanted", lambda: AbstractValue.Make(True),
+                                       self._calc_wanted, tickets)
 
     def set_start_time(self, context, start: float) -> None:
         """Begin the episode at time ``start`` (the look comes ``look_time`` after it)."""
@@ -627,6 +633,16 @@ class TaskSequencer(LeafSystem):
             else:
                 new.skipped_frames += 1
         state.get_mutable_abstract_state(self._status).set_value(new)
+
+    def _calc_wanted(self, context, output: AbstractValue) -> None:
+        s = self._status_of(context)
+        wanted = s.phase in ("settle", "verify")
+        if s.phase == "execute" and s.plan is not None:
+            local = context.get_time() - s.t0
+            closing = s.plan.marks["closing"]
+            # the detector's two images and the check (see _update), with its waiting
+            wanted = closing - 0.3 <= local <= closing + 1.2 + self._wait_limit
+        output.set_value(bool(wanted))
 
     def _local(self, context, s: SequencerStatus) -> float:
         local = min(context.get_time() - s.t0, s.plan.duration)

@@ -3,8 +3,8 @@
 ::
 
                    ┌──────────────┐
-    grey_image ───→│ FrameMonitor │──→ frame_ok     (bool)
-                   │              │──→ frame_check  (FrameCheck of the current frame)
+    grey_image ───→│              │──→ frame_ok     (bool)
+    watch ────────→│ FrameMonitor │──→ frame_check  (FrameCheck of the current frame)
                    └──────────────┘
 
 Every ``period`` s (the camera's frame period, at ``offset`` into the frame) the current
@@ -15,6 +15,12 @@ scene delivers identical frames legitimately), or a global brightness jump. The 
 and the last good frame live in the Context (:class:`MonitorState`); the outputs are read
 from there, so a decision taken later in the same frame sees that frame's verdict. A thin
 wrapper: the test is in :mod:`kiel_drake.vision.plausibility`.
+
+The optional ``watch`` input (bool; every frame when it is not connected) says whether
+anybody will decide on the current frame: when it is False the frame is not looked at
+(so not rendered), the verdict is "not watched" (``frame_ok`` False) and the last good
+frame is kept. A loop whose camera matters only at a few moments (the arrangement's look,
+its grasp check and its look afterwards) then renders a few frames instead of all.
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ class FrameMonitor(LeafSystem):
         self._check_frozen = bool(check_frozen)
         self.DeclareAbstractInputPort("grey_image",
                                       AbstractValue.Make(np.zeros((1, 1), np.uint8)))
+        self._watch = self.DeclareAbstractInputPort("watch", AbstractValue.Make(True))
         self._state = self.DeclareAbstractState(AbstractValue.Make(MonitorState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(float(period), float(offset), self._update)
         self.DeclareAbstractOutputPort(
@@ -64,6 +71,11 @@ class FrameMonitor(LeafSystem):
 
     def _update(self, context, state) -> None:
         old = self.state_of(context)
+        if self._watch.HasValue(context) and not bool(self._watch.Eval(context)):
+            state.get_mutable_abstract_state(self._state).set_value(
+                MonitorState(FrameCheck(False, "not watched"), old.last_good,
+                             context.get_time()))
+            return
         image = self.get_input_port(0).Eval(context)
         if image.ndim != 2 or min(image.shape) < 3:
             check = FrameCheck(False, f"not an image (shape {image.shape})")

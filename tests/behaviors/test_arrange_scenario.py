@@ -52,6 +52,7 @@ BAD = [
     (["calibration.positions=[[0.6, 0.0, 0.0]]"], "at least 4"),
     (["gripper.max_width=0.2"], "field 'gripper.max_width'"),
     (["relations[0].relative=[.nan, 0, 0]"], "finite"),
+    (["camera_supersample=5"], "field 'camera_supersample': 1, 2, 3 or 4"),
 ]
 
 

@@ -163,3 +163,23 @@ def test_a_small_nut_is_six_fold_though_its_corners_scatter_by_a_pixel(seed):
     bent = hexagon.copy()
     bent[0] += 3.0 * (hexagon[0] - [255, 255]) / 15
     assert model_symmetry(bent) == 1
+
+
+def test_the_camera_is_wanted_at_the_look_the_grasp_check_and_the_look_afterwards():
+    sequencer, context, simulator = _sequencer()
+
+    def wanted():
+        return sequencer.GetOutputPort("camera_wanted").Eval(context)
+
+    assert wanted()  # settling, before the look
+    simulator.AdvanceTo(0.5)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    assert status.phase == "execute" and not wanted()  # on the way to the object
+    closing = status.t0 + status.plan.marks["closing"]
+    simulator.AdvanceTo(closing - 0.35)
+    assert not wanted()
+    simulator.AdvanceTo(closing - 0.25)
+    assert wanted()  # the detector's images and the grasp check
+    simulator.AdvanceTo(closing + 1.3)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    assert status.phase == "stopped" and not wanted()  # a declared failure: nothing to see

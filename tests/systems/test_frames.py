@@ -1,7 +1,9 @@
 """FrameMonitor: dropped, frozen and brightness-jump frames are flagged, in the Context."""
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from kiel_drake.systems.frames import FrameMonitor
 
@@ -43,3 +45,42 @@ def test_a_noise_free_camera_may_repeat_a_frame_and_a_reset_context_starts_afres
     monitor.SetDefaultContext(context)
     assert monitor.state_of(context).last_good is None
     assert not monitor.GetOutputPort("frame_ok").Eval(context)
+
+
+class _CountingCamera(LeafSystem):
+    """A camera whose frames change with the clock and that counts its renderings."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.renders = 0
+        self.DeclareAbstractOutputPort("grey_image",
+                                       lambda: AbstractValue.Make(np.zeros((1, 1), np.uint8)),
+                                       self._calc, prerequisites_of_calc={self.time_ticket()})
+
+    def _calc(self, context, output) -> None:
+        self.renders += 1
+        output.set_value(_frame(seed=int(round(10 * context.get_time()))))
+
+
+def test_unwatched_frames_are_not_looked_at_and_not_plausible():
+    builder = DiagramBuilder()
+    camera = builder.AddSystem(_CountingCamera())
+    monitor = builder.AddSystem(FrameMonitor(period=0.1, offset=0.03))
+    builder.Connect(camera.get_output_port(), monitor.get_input_port(0))
+    builder.ExportInput(monitor.GetInputPort("watch"), "watch")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    monitor_context = monitor.GetMyContextFromRoot(context)
+    verdicts, lasts = [], []
+    for k, watch in enumerate([True, False, False, True, False]):
+        diagram.get_input_port(0).FixValue(context, watch)
+        simulator.AdvanceTo(0.1 * k + 0.05)
+        verdicts.append(bool(monitor.GetOutputPort("frame_ok").Eval(monitor_context)))
+        lasts.append(monitor.state_of(monitor_context).last_good)
+    assert verdicts == [True, False, False, True, False]
+    assert camera.renders == 2  # the two watched frames only
+    assert monitor.state_of(monitor_context).check.reason == "not watched"
+    # the last good frame is kept
+    assert np.array_equal(lasts[1], lasts[0]) and np.array_equal(lasts[4], lasts[3])
+    assert not np.array_equal(lasts[0], lasts[3])

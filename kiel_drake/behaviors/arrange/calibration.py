@@ -22,14 +22,14 @@ from pydrake.systems.primitives import TrajectorySource
 
 from kiel_drake.behaviors.arrange.scenario import ArrangeScenario
 from kiel_drake.behaviors.arrange.scene import TableObject, scene_object
-from kiel_drake.behaviors.arrange.snapshots import Snapshotter
+from kiel_drake.behaviors.arrange.snapshots import Snapshotter, supersampled_overhead
 from kiel_drake.planning.geometry import placed_outline, rotate
 from kiel_drake.planning.grasp import plan_parallel_grasp
 from kiel_drake.robot.motion import MotionPlan, plan_pick_and_place
 from kiel_drake.robot.scenario_edit import with_objects
 from kiel_drake.robot.station import build_station
 from kiel_drake.systems.arrange import SQUEEZE
-from kiel_drake.systems.camera import GreyCamera, ImageRecorder
+from kiel_drake.systems.camera import ImageRecorder
 from kiel_drake.vision.contours import extract_objects
 from kiel_drake.vision.plane import PlaneCalibration, fit_height_model, fit_plane_calibration
 from kiel_drake.vision.recognition import ModelLibrary, model_from_object, recognise
@@ -98,7 +98,8 @@ def build_models(scenario: ArrangeScenario, log: Callable[[str], None] = print
     objects = [*scenario.models, block_object(scenario)]
     shooter = Snapshotter(scenario.station,
                           [scene_object(o, scenario.modelling_spot) for o in objects],
-                          opening=scenario.gripper.opening)
+                          opening=scenario.gripper.opening,
+                          supersample=scenario.camera_supersample)
     library = ModelLibrary()
     images = {}
     for obj in objects:
@@ -150,9 +151,10 @@ def _images_after_moves(scenario: ArrangeScenario, objects: list[TableObject],
     overhead image taken 0.15 s after each ``seen`` mark, the arm at home."""
     station = with_objects(scenario.station, [scene_object(o, o.pose) for o in objects])
     shot_times = [t + 0.15 for name, t in plan.marks.items() if name.startswith("seen")]
+    rendered, grey = supersampled_overhead(station, scenario.camera_supersample)
     builder = DiagramBuilder()
-    st = builder.AddNamedSystem("station", build_station(station))
-    grey = builder.AddNamedSystem("grey", GreyCamera())
+    st = builder.AddNamedSystem("station", build_station(rendered))
+    grey = builder.AddNamedSystem("grey", grey)
     recorder = builder.AddNamedSystem("recorder", ImageRecorder(shot_times))
     q_src = builder.AddNamedSystem("q", TrajectorySource(plan.q_trajectory()))
     g_src = builder.AddNamedSystem("g", TrajectorySource(plan.gripper_trajectory()))
@@ -232,7 +234,8 @@ def calibrate_from_snapshots(scenario: ArrangeScenario, library: ModelLibrary
     block = block_object(scenario)
     risers = riser_objects(scenario)
     pool = [scene_object(block, c.start), *(scene_object(r, r.pose) for r in risers)]
-    shooter = Snapshotter(scenario.station, pool, opening=scenario.gripper.opening)
+    shooter = Snapshotter(scenario.station, pool, opening=scenario.gripper.opening,
+                          supersample=scenario.camera_supersample)
     image_points = [_find_block(shooter.image({BLOCK: (p, 0.0)}), library, p, False)
                     for p in c.positions]
     table_points = np.array([p[:2] for p in c.positions], float)

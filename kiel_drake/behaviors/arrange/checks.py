@@ -282,6 +282,9 @@ def check_scenario(s: ArrangeScenario, where: str) -> None:
     try:
         if not s.station.cameras:
             raise FieldProblem("station.cameras", "arrange needs the overhead camera")
+        ss = s.camera_supersample
+        if isinstance(ss, bool) or not isinstance(ss, int) or ss not in (1, 2, 3, 4):
+            raise FieldProblem("camera_supersample", f"1, 2, 3 or 4, got {ss!r}")
         names = [o.name for o in s.objects]
         for k, obj in enumerate(s.objects):
             _check_object(obj, k, s.calibration.height)

@@ -26,6 +26,7 @@ from kiel_drake.behaviors.arrange.measurement import (
 )
 from kiel_drake.behaviors.arrange.scenario import ArrangeScenario
 from kiel_drake.behaviors.arrange.scene import RelationSpec, scene_object
+from kiel_drake.behaviors.arrange.snapshots import supersampled_overhead
 from kiel_drake.planning.geometry import compose, placed_outline, rotate
 from kiel_drake.planning.grasp import FingerPlates, plan_clear_grasp
 from kiel_drake.planning.relations import PlanarPose, Relation, learn_relation
@@ -34,7 +35,7 @@ from kiel_drake.robot.motion import plan_pick_and_place, tcp_from_flange
 from kiel_drake.robot.scenario_edit import with_objects
 from kiel_drake.robot.station import build_station
 from kiel_drake.systems.arrange import SQUEEZE, GraspedObjectDetector, GraspRecord, table_poses
-from kiel_drake.systems.camera import GreyCamera, ImageRecorder
+from kiel_drake.systems.camera import ImageRecorder
 from kiel_drake.vision.contours import extract_objects
 from kiel_drake.vision.grasped import grasped_object_index
 from kiel_drake.vision.plane import PlaneCalibration
@@ -104,9 +105,10 @@ def demonstrate(scenario: ArrangeScenario, relation: RelationSpec, library: Mode
                                grasp_height=z_grasp, place_height=z_grasp + lift,
                                opening=g.opening, close_to=grasp.width - SQUEEZE,
                                release_to=grasp.width + SQUEEZE)
+    rendered, grey = supersampled_overhead(station, scenario.camera_supersample)
     builder = DiagramBuilder()
-    st = builder.AddNamedSystem("station", build_station(station))
-    grey = builder.AddNamedSystem("grey", GreyCamera())
+    st = builder.AddNamedSystem("station", build_station(rendered))
+    grey = builder.AddNamedSystem("grey", grey)
     recorder = builder.AddNamedSystem("recorder", ImageRecorder([0.2, plan.duration - 0.05]))
     detector = builder.AddNamedSystem("grasped_object_detector", GraspedObjectDetector())
     q_src = builder.AddNamedSystem("operator_q", TrajectorySource(plan.q_trajectory()))

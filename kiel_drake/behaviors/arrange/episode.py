@@ -39,7 +39,7 @@ from kiel_drake.behaviors.arrange.measurement import (
 )
 from kiel_drake.behaviors.arrange.scenario import ArrangeScenario
 from kiel_drake.behaviors.arrange.scene import RelationSpec, scene_object
-from kiel_drake.behaviors.arrange.snapshots import parked
+from kiel_drake.behaviors.arrange.snapshots import parked, supersampled_overhead
 from kiel_drake.planning.geometry import relative_pose
 from kiel_drake.planning.grasp import FingerPlates
 from kiel_drake.robot.scenario_edit import with_objects
@@ -57,7 +57,6 @@ from kiel_drake.systems.camera import (
     FAULT_FRAMES_PER_SEED,
     CameraFaults,
     FaultState,
-    GreyCamera,
     ImageRecorder,
 )
 from kiel_drake.systems.frames import FrameMonitor
@@ -160,9 +159,11 @@ class ArrangeLoop:
         g = scenario.gripper
         q0 = np.asarray(st.q0, float)
         camera = st.cameras[0]
+        rendered, grey = supersampled_overhead(st, scenario.camera_supersample)
         builder = DiagramBuilder()
-        self._station = builder.AddNamedSystem("station", build_station(st, meshcat=meshcat))
-        self._grey = builder.AddNamedSystem("grey", GreyCamera())
+        self._station = builder.AddNamedSystem("station",
+                                               build_station(rendered, meshcat=meshcat))
+        self._grey = builder.AddNamedSystem("grey", grey)
         image_port = self._grey.get_output_port()
         self._faults = None
         faults = scenario.camera_faults
@@ -177,7 +178,7 @@ class ArrangeLoop:
         monitor = builder.AddNamedSystem("frame_monitor", FrameMonitor(
             period=1.0 / camera.fps, offset=0.03,
             check_frozen=faults.noise > 0 or faults.burst > 0))
-        builder.Connect(image_port, monitor.get_input_port())
+        builder.Connect(image_port, monitor.GetInputPort("grey_image"))
         extractor = builder.AddNamedSystem("object_extractor",
                                            ObjectExtractor(suppress_impulses=True))
         checker = builder.AddNamedSystem("relation_checker", RelationChecker(
@@ -215,6 +216,11 @@ class ArrangeLoop:
                         self._sequencer.GetInputPort("relation_check"))
         for system in (self._detector, self._sequencer):
             builder.Connect(monitor.GetOutputPort("frame_ok"), system.GetInputPort("frame_ok"))
+        if self._faults is None:
+            # only the frames a decision may use are looked at, so only those are rendered
+            # (a faulty camera's frames all pass through CameraFaults anyway)
+            builder.Connect(self._sequencer.GetOutputPort("camera_wanted"),
+                            monitor.GetInputPort("watch"))
         for port in ("rx90.position", "gripper.position"):
             builder.Connect(self._sequencer.GetOutputPort(port),
                             self._station.GetInputPort(port))

@@ -52,6 +52,11 @@ class ArrangeScenario:
     gripper: GripperSettings = field(default_factory=GripperSettings)
     #: Faults of the overhead camera in the application loop (issue 18; all zero: none).
     camera_faults: CameraFaultsConfig = field(default_factory=CameraFaultsConfig)
+    #: The overhead camera is rendered this many times larger (focal length too) and
+    #: averaged down to its size (1, 2, 3 or 4; 1: not at all). The renderer does not
+    #: anti-alias: at 1 a part's edge pixels are either in or out, and the rotation of the
+    #: small nut, 26 px across, seen in one image scatters by up to 2.7 deg.
+    camera_supersample: int = 2
 
     def object(self, name: str) -> TableObject:
         """The object called ``name`` (``KeyError`` naming the known ones)."""

@@ -28,7 +28,7 @@ from kiel_drake.robot.station import (
 from kiel_drake.systems.camera import GreyCamera
 
 __all__ = ["PARK_DEPTH", "SETTLE", "Snapshotter", "parked", "overhead_scenario",
-           "overhead_snapshot"]
+           "overhead_snapshot", "supersampled_overhead"]
 
 #: Parked pool objects lie this far (m) below the table.
 PARK_DEPTH = 5.0
@@ -45,18 +45,34 @@ def parked(obj: SceneObject, k: int) -> SceneObject:
                        pose=[-2.0 - 0.5 * k, 0.0, 0.0], z=-PARK_DEPTH)
 
 
+def supersampled_overhead(station: Scenario, supersample: int = 1
+                          ) -> tuple[Scenario, GreyCamera]:
+    """The station scenario to build, its overhead camera (the first) rendered
+    ``supersample`` times larger with its focal length, and the :class:`GreyCamera` that
+    averages the rendering down to the camera's own size (anti-aliasing: Drake's VTK
+    renderer samples each pixel once)."""
+    camera = station.cameras[0]
+    if supersample == 1:
+        return station, GreyCamera()
+    return (scaled_cameras(station, camera.width * int(supersample), [camera.name]),
+            GreyCamera(supersample=int(supersample)))
+
+
 class Snapshotter:
-    """The station with ``pool`` as parked free bodies and the overhead grey camera."""
+    """The station with ``pool`` as parked free bodies and the overhead grey camera
+    (rendered ``supersample`` times larger and averaged down, see
+    :func:`supersampled_overhead`)."""
 
     def __init__(self, station: Scenario, pool: Sequence[SceneObject], *,
-                 opening: float) -> None:
+                 opening: float, supersample: int = 1) -> None:
         names = [o.name for o in pool]
         if len(set(names)) != len(names):
             raise ValueError(f"pool object names must be unique, got {names}")
         self.scenario = with_objects(station, [parked(o, k) for k, o in enumerate(pool)])
+        rendered, grey = supersampled_overhead(self.scenario, supersample)
         builder = DiagramBuilder()
-        self._station = builder.AddNamedSystem("station", build_station(self.scenario))
-        self._grey = builder.AddNamedSystem("grey", GreyCamera())
+        self._station = builder.AddNamedSystem("station", build_station(rendered))
+        self._grey = builder.AddNamedSystem("grey", grey)
         camera = self.scenario.cameras[0].name
         builder.Connect(self._station.GetOutputPort(f"{camera}.rgba"), self._grey.get_input_port())
         builder.ExportInput(self._station.GetInputPort("rx90.position"), "q")
@@ -92,8 +108,11 @@ def overhead_scenario(camera_size: int | None, objects: list[SceneObject]) -> Sc
     return with_objects(scaled_cameras(load_scenario(), camera_size), objects)
 
 
-def overhead_snapshot(scenario: Scenario, opening: float = 0.075) -> np.ndarray:
-    """Grey overhead image of a scenario's objects at rest, the arm at home (out of view)."""
+def overhead_snapshot(scenario: Scenario, opening: float = 0.075, supersample: int = 1
+                      ) -> np.ndarray:
+    """Grey overhead image of a scenario's objects at rest, the arm at home (out of view),
+    rendered ``supersample`` times larger and averaged down."""
     objects = list(scenario.objects)
-    shooter = Snapshotter(with_objects(scenario, []), objects, opening=opening)
+    shooter = Snapshotter(with_objects(scenario, []), objects, opening=opening,
+                          supersample=supersample)
     return shooter.image({o.name: (o.pose, o.z) for o in objects})
