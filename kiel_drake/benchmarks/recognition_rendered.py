@@ -3,8 +3,9 @@
 Scenes of the report's objects (triangle block, half-circle block, arch, screw spanner,
 screw nut) and four distractors (mirrored triangle, L bracket, disc, rectangle) at random
 positions, rotations and scales (±15 %) are built as station scenarios and rendered by the
-512×512 chapter-1 camera (VTK); the model library comes from one rendered image of each model
-lying alone. The measurement itself is :func:`kiel_drake.benchmarks.recognition.run`;
+512×512 chapter-1 camera (VTK) as the arrangement renders it (``camera_supersample`` of the
+arrange scenario: drawn 2× larger and averaged down); the model library comes from one
+rendered image of each model lying alone. The measurement itself is :func:`kiel_drake.benchmarks.recognition.run`;
 the synthetic chiral set (:func:`kiel_drake.benchmarks.recognition.chiral_rows`) follows.
 
 Ground truth (for measuring only) is the projection of each object's top-face centre of area
@@ -28,15 +29,21 @@ DISTRACTORS = ["mirrored_triangle", "l_bracket", "disc_distractor", "rectangle_d
 HEIGHT = 0.015
 
 
-def _snapshot(objects):
+def _snapshot(objects, supersample: int):
     from kiel_drake.behaviors.arrange import overhead_scenario, overhead_snapshot
 
     scenario = overhead_scenario(None, objects)
-    return overhead_snapshot(scenario), scenario
+    return overhead_snapshot(scenario, supersample=supersample), scenario
 
 
-def render_benchmark(n_scenes: int = 40, seed: int = 0):
-    """Rendered (image, truths) scenes and model images for :func:`core.run`."""
+def render_benchmark(n_scenes: int = 40, seed: int = 0, supersample: int | None = None):
+    """Rendered (image, truths) scenes and model images for :func:`core.run`; the camera
+    rendered ``supersample`` times larger and averaged down (None: as the arrange
+    scenario's default)."""
+    if supersample is None:
+        from kiel_drake.behaviors.arrange.scenario import ArrangeScenario
+
+        supersample = ArrangeScenario.camera_supersample
     from kiel_drake.robot.station import SceneObject, project_to_overhead_image
     from kiel_drake.vision.shapes import SHAPES
 
@@ -45,7 +52,7 @@ def render_benchmark(n_scenes: int = 40, seed: int = 0):
 
     model_images = {}
     for name in MODELS:
-        image, _ = _snapshot([obj(name, name, (0.6, 0.0, 0.0))])
+        image, _ = _snapshot([obj(name, name, (0.6, 0.0, 0.0))], supersample)
         model_images[name] = image
     rng = np.random.default_rng(seed)
     scenes = []
@@ -67,7 +74,7 @@ def render_benchmark(n_scenes: int = 40, seed: int = 0):
         objects = [obj(f"{name}_{k}", name, pose,
                        scale=r / float(np.linalg.norm(SHAPES[name], axis=1).max()))
                    for name, pose, r in placed]
-        image, scenario = _snapshot(objects)
+        image, scenario = _snapshot(objects, supersample)
         truths = [GroundTruth(o.shape, tuple(project_to_overhead_image(
                                   scenario, o.pose[:2], HEIGHT)[0]),
                               float(np.arctan2(np.sin(o.pose[2]), np.cos(o.pose[2]))), o.scale)

@@ -240,11 +240,12 @@ class RelationPlanner(LeafSystem):
     lower grasped index, then lower target index — deterministic, and stated in the
     message).
 
-    The grasp (:func:`~kiel_drake.planning.grasp.plan_clear_grasp`): among the grasped
-    object's grasp axes, the best one whose finger ``plates`` keep ``clearance`` from every
-    other object seen in the image, where the object lies and where it will be put (put on
-    top of another, z > 0, the plates' tips are above the objects' common top plane: only
-    the pick is checked). None fits: the answer says so and the arm does not move.
+    The grasp (:func:`~kiel_drake.planning.grasp.plan_clear_grasp`): among the grasp axes
+    of the grasped object's model polygon (mapped onto the object), the best one whose
+    finger ``plates`` keep ``clearance`` from every other object seen in the image, where
+    the object lies and where it will be put (put on top of another, z > 0, the plates'
+    tips are above the objects' common top plane: only the pick is checked). None fits:
+    the answer says so and the arm does not move.
     """
 
     def __init__(self, library: ModelLibrary, relations: RelationSet,
@@ -290,7 +291,11 @@ class RelationPlanner(LeafSystem):
         pose_g, pose_t = poses[gi], poses[ti]
         centre, theta = restore_pose(best.relation, pose_t, pose_g.area)
         model = self._library[best.relation.grasped]
-        outline = self._calibration.image_to_table(recognitions[gi].model_to_image(model.boundary))
+        # The grasp on the model's polygon, whose straight sides are lines fitted to the
+        # boundary (vision.contours): a plate laid along one short hull edge of the sampled
+        # boundary was up to 0.5 deg off the side it closes on, and closing the jaws turned
+        # the part by that much (a triangle placed beside 0.3-0.6 deg off, every trial).
+        outline = self._calibration.image_to_table(recognitions[gi].model_to_image(model.polygon))
         d_theta = theta - pose_g.theta
         c, s = np.cos(d_theta), np.sin(d_theta)
         turn = np.array([[c, -s], [s, c]])

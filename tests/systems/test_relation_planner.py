@@ -88,3 +88,21 @@ def test_table_poses_carry_the_model_size_and_the_seen_centre(library):
     plate = library["plate"]
     assert area == pytest.approx(plate.area * 16e-8, rel=2e-3)  # 0.4 mm a pixel
     assert length == pytest.approx(plate.length * 4e-4, rel=2e-3)
+
+
+def test_the_plates_are_laid_along_a_side_of_the_part(library):
+    """The grasp comes from the model's polygon, whose sides are lines fitted to the
+    boundary: a plate laid along one short hull edge of the sampled boundary may be a
+    fraction of a degree off the side it closes on, and closing the jaws turns the part by
+    that much."""
+    sides = np.diff(np.vstack([PENTAGON, PENTAGON[:1]]), axis=0)
+    angles = np.arctan2(sides[:, 1], sides[:, 0]) + 1.0  # the part is turned by 1 rad
+    offs = []
+    for seed in range(2, 8):  # other image noise
+        answer = planner(library).plan(recognise_image(scene(seed=seed), library))
+        assert answer.ok, answer.message
+        yaw = answer.pick[2]
+        off = np.abs((yaw - angles + np.pi / 4) % (np.pi / 2) - np.pi / 4)  # plate or jaw
+        offs.append(np.degrees(off.min()))
+    # on the boundary's hull edges: 0.08-0.13 deg off, 0.10 on average
+    assert max(offs) < 0.1 and np.mean(offs) < 0.07
