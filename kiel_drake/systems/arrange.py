@@ -487,8 +487,9 @@ class TaskSequencer(LeafSystem):
     within ``position_tolerance`` mm and ``rotation_tolerance`` degrees.
 
     ``camera_wanted`` (bool) is True while a decision may need the camera's frame: before
-    and at the look, from 0.3 s before the fingers close until the grasp check's last
-    chance, and in the look afterwards (a FrameMonitor's ``watch``).
+    and at the look, from 0.3 s before the fingers close until the grasp is checked (at the
+    latest ``wait_limit`` after its time), and in the look afterwards (a FrameMonitor's
+    ``watch``).
     """
 
     def __init__(self, q_home: np.ndarray, *, grasp_height: float, opening: float = 0.065,
@@ -645,8 +646,10 @@ class TaskSequencer(LeafSystem):
         if s.phase == "execute" and s.plan is not None:
             local = context.get_time() - s.t0
             closing = s.plan.marks["closing"]
-            # the detector's two images and the check (see _update), with its waiting
-            wanted = closing - 0.3 <= local <= closing + 1.2 + self._wait_limit
+            # the detector's two images until the grasp is checked (see _update), waiting
+            # for them at most wait_limit
+            wanted = (not s.grasp_checked
+                      and closing - 0.3 <= local <= closing + 1.2 + self._wait_limit)
         output.set_value(bool(wanted))
 
     def _local(self, context, s: SequencerStatus) -> float:

@@ -180,6 +180,23 @@ def test_the_camera_is_wanted_at_the_look_the_grasp_check_and_the_look_afterward
     assert not wanted()
     simulator.AdvanceTo(closing - 0.25)
     assert wanted()  # the detector's images and the grasp check
+    simulator.AdvanceTo(closing + 1.15)
+    assert wanted() and not sequencer.GetOutputPort("status").Eval(context).grasp_checked
     simulator.AdvanceTo(closing + 1.3)
     status = sequencer.GetOutputPort("status").Eval(context)
     assert status.phase == "stopped" and not wanted()  # a declared failure: nothing to see
+
+
+def test_after_a_good_grasp_check_the_camera_is_not_wanted_until_the_look_afterwards():
+    from kiel_drake.systems.arrange import GraspRecord
+
+    sequencer, context, simulator = _sequencer()
+    seen = [np.zeros((8, 8), np.uint8)] * 2
+    sequencer.GetInputPort("grasp_record").FixValue(
+        context, GraspRecord(closing=True, opening=0.0293, images=seen))
+    simulator.AdvanceTo(0.5)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    simulator.AdvanceTo(status.t0 + status.plan.marks["closing"] + 1.3)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    assert status.phase == "execute" and status.grasp_ok
+    assert not sequencer.GetOutputPort("camera_wanted").Eval(context)
