@@ -6,7 +6,8 @@ positions, rotations and scales (±15 %) are built as station scenarios and rend
 512×512 chapter-1 camera (VTK) as the arrangement renders it (``camera_supersample`` of the
 arrange scenario: drawn 2× larger and averaged down); the model library comes from one
 rendered image of each model lying alone. The measurement itself is
-:func:`kiel_drake.benchmarks.recognition.run`; the synthetic chiral set (:func:`kiel_drake.benchmarks.recognition.chiral_rows`) follows.
+:func:`kiel_drake.benchmarks.recognition.run`; the synthetic chiral set
+(:func:`kiel_drake.benchmarks.recognition.chiral_rows`) follows.
 
 Ground truth (for measuring only) is the projection of each object's top-face centre of area
 through the scenario's camera (:func:`kiel_drake.robot.station.project_to_overhead_image`).
