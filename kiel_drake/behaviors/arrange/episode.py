@@ -7,8 +7,9 @@ closing gripper and the sequencer checks the grasp with it; a FrameMonitor judge
 frames a decision may use (dropped, frozen, brightness jump: no decision is taken on it,
 issue 18): the sequencer's ``camera_wanted`` says which, so the camera (rendered 2× and
 averaged down, ``camera_supersample``) renders 27 frames of a 16 s trial, not 165 (with a
-faulty camera, every frame passes CameraFaults and all are judged); the RelationChecker looks at the result with the arm back home, and the sequencer declares
-success only when the camera sees the relation restored. Where the objects are comes
+faulty camera, every frame passes CameraFaults and all are judged); the RelationChecker
+looks at the result with the arm back home, and the sequencer declares success only when
+the camera sees the relation restored. Where the objects are comes
 only from the camera (the arm waits at its home pose, out of view, while the image is
 taken). The objects are free bodies of a fixed pool (every object of the scenario); a
 trial puts its scene's objects at their poses in the Context and leaves the others parked
