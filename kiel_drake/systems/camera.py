@@ -226,7 +226,8 @@ class FaultState:
     """What :class:`CameraFaults` carries from one frame to the next (its abstract state).
 
     ``frame``: index of the frame shown now; ``last``: the previous output frame (None
-    before the first); ``burst_left``: burst frames still due from an earlier frame.
+    before the first, and after one nobody watched); ``burst_left``: burst frames still due
+    from an earlier frame.
     """
 
     frame: int = 0
@@ -240,8 +241,8 @@ class CameraFaults(LeafSystem):
     ::
 
                      ┌──────────────┐
-    grey_image ────→ │ CameraFaults │ ──→ grey_image
-                     │              │ ──→ faults
+    grey_image ────→ │              │ ──→ grey_image
+    watch ─────────→ │ CameraFaults │ ──→ faults
                      └──────────────┘
 
     ``grey_image`` (in and out): abstract ports carrying ``(H, W)`` uint8 arrays, so the
@@ -257,6 +258,12 @@ class CameraFaults(LeafSystem):
     (:func:`~kiel_drake.vision.faults.frame_faults`); the frame index, the last frame and
     the burst counter live in the Context (:class:`FaultState`), nothing in ``self``
     changes. Two contexts, or one reset with ``SetDefaultContext``, give the same frames.
+
+    The optional ``watch`` input (bool; True when not connected) says at each update
+    whether the frame that ends was looked at (a FrameMonitor's ``looked``): a frame nobody
+    looked at is not kept (nor rendered for it), and the next frame cannot freeze (there is
+    no frame a consumer saw to repeat); the frame index advances all the same, so every
+    other fault of frame k stays a function of (seed, k).
 
     Parameters
     ----------
@@ -288,6 +295,7 @@ class CameraFaults(LeafSystem):
         self._seed_index = self.DeclareAbstractParameter(AbstractValue.Make(_check_seed(seed)))
         self._input = self.DeclareAbstractInputPort(
             "grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
+        self._watch = self.DeclareAbstractInputPort("watch", AbstractValue.Make(True))
         self._state = self.DeclareAbstractState(AbstractValue.Make(FaultState()))
         prerequisites = {self._input.ticket(), self.abstract_state_ticket(self._state),
                          self.all_parameters_ticket()}
@@ -328,10 +336,12 @@ class CameraFaults(LeafSystem):
 
     def _next_frame(self, context, state) -> None:
         current = context.get_abstract_state(self._state).get_value()
-        shown = self.get_output_port(0).Eval(context)
         faults = self._faults(context, current)
+        last = None
+        if not self._watch.HasValue(context) or bool(self._watch.Eval(context)):
+            last = self.get_output_port(0).Eval(context).copy()
         state.get_mutable_abstract_state(self._state).set_value(
-            FaultState(current.frame + 1, shown.copy(), faults.burst_left))
+            FaultState(current.frame + 1, last, faults.burst_left))
 
 
 class ImageRecorder(LeafSystem):

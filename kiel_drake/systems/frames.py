@@ -5,6 +5,7 @@
                    ┌──────────────┐
     grey_image ───→│              │──→ frame_ok     (bool)
     watch ────────→│ FrameMonitor │──→ frame_check  (FrameCheck of the current frame)
+                   │              │──→ looked       (bool: the current frame was judged)
                    └──────────────┘
 
 Every ``period`` s (the camera's frame period, at ``offset`` into the frame) the current
@@ -21,6 +22,9 @@ anybody will decide on the current frame: when it is False the frame is not look
 (so not rendered), the verdict is "not watched" (``frame_ok`` False) and the last good
 frame is kept. A loop whose camera matters only at a few moments (the arrangement's look,
 its grasp check and its look afterwards) then renders a few frames instead of all.
+``looked`` tells a :class:`~kiel_drake.systems.camera.CameraFaults` upstream whether the
+frame was looked at (its ``watch``), so that it keeps for a frozen frame only frames the
+monitor has judged.
 """
 
 from __future__ import annotations
@@ -65,6 +69,9 @@ class FrameMonitor(LeafSystem):
         self.DeclareAbstractOutputPort(
             "frame_check", lambda: AbstractValue.Make(FrameCheck(False)), self._calc_check,
             prerequisites_of_calc={self.abstract_state_ticket(self._state)})
+        self.DeclareAbstractOutputPort(
+            "looked", lambda: AbstractValue.Make(True), self._calc_looked,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)})
 
     def state_of(self, context) -> MonitorState:
         return context.get_abstract_state(self._state).get_value()
@@ -87,6 +94,10 @@ class FrameMonitor(LeafSystem):
 
     def _calc_ok(self, context, output: AbstractValue) -> None:
         output.set_value(bool(self.state_of(context).check.plausible))
+
+    def _calc_looked(self, context, output: AbstractValue) -> None:
+        state = self.state_of(context)
+        output.set_value(state.time >= 0.0 and state.check.reason != "not watched")
 
     def _calc_check(self, context, output: AbstractValue) -> None:
         output.set_value(self.state_of(context).check)

@@ -62,7 +62,7 @@ def _camera_diagram(spec: FaultSpec | None, times, *, seed=3):
     last = grey.get_output_port()
     if spec is not None:
         faults = builder.AddSystem(CameraFaults(spec, period=PERIOD, seed=seed))
-        builder.Connect(last, faults.get_input_port())
+        builder.Connect(last, faults.GetInputPort("grey_image"))
         last = faults.GetOutputPort("grey_image")
     recorder = builder.AddSystem(ImageRecorder(times, period=PERIOD, offset=PERIOD / 2))
     builder.Connect(last, recorder.get_input_port())
@@ -133,7 +133,7 @@ def _fault_frames(spec: FaultSpec, n: int, *, seed=0, shape=(32, 40)):
     builder = DiagramBuilder()
     scene = builder.AddSystem(SteppingScene(shape=shape))
     faults = builder.AddSystem(CameraFaults(spec, period=PERIOD, seed=seed))
-    builder.Connect(scene.get_output_port(), faults.get_input_port())
+    builder.Connect(scene.get_output_port(), faults.GetInputPort("grey_image"))
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     simulator = Simulator(diagram, context)
@@ -236,3 +236,47 @@ def test_camera_faults_argument_errors():
         CameraFaults(FaultSpec(), period=0.1, offset=-1.0)
     with pytest.raises(ValueError, match="seed"):
         CameraFaults(FaultSpec(), period=0.1, seed=-3)
+
+
+class _CountingScene(SteppingScene):
+    def __init__(self):
+        super().__init__()
+        self.renders = 0
+
+    def _calc(self, context, output):
+        self.renders += 1
+        super()._calc(context, output)
+
+
+def test_frames_nobody_looked_at_are_not_kept_and_faults_stay_those_of_the_frame():
+    """With ``watch`` (a FrameMonitor's ``looked``) False for a frame, CameraFaults neither
+    renders nor keeps it: the next frame cannot freeze; every other fault of frame k is
+    the same as without ``watch``."""
+    spec = FaultSpec(freeze=0.4, drop=0.1, brightness=-0.1)
+    plain = _fault_frames(spec, 40, seed=5)
+    builder = DiagramBuilder()
+    scene = builder.AddSystem(_CountingScene())
+    faults = builder.AddSystem(CameraFaults(spec, period=PERIOD, seed=5))
+    builder.Connect(scene.get_output_port(), faults.GetInputPort("grey_image"))
+    builder.ExportInput(faults.GetInputPort("watch"), "watch")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    simulator = Simulator(diagram, context)
+    fc = faults.GetMyContextFromRoot(context)
+    looked = [k % 4 in (0, 1) for k in range(40)]  # frames 0, 1, 4, 5, ... looked at
+    rows = []
+    for k in range(40):
+        # the update at the end of frame k-1 asks whether frame k-1 was looked at
+        diagram.get_input_port(0).FixValue(context, looked[k - 1] if k else True)
+        simulator.AdvanceTo((k + 0.5) * PERIOD)
+        info = faults.GetOutputPort("faults").Eval(fc)
+        out = faults.GetOutputPort("grey_image").Eval(fc).copy() if looked[k] else None
+        rows.append((out, info))
+    assert scene.renders <= sum(looked) + 1
+    for k, ((out, info), (_, _, plain_info)) in enumerate(zip(rows, plain, strict=True)):
+        assert (info.frame, info.dropped) == (plain_info.frame, plain_info.dropped)
+        if k and not looked[k - 1]:
+            assert not info.frozen  # nothing a consumer saw to repeat
+        elif info.frozen and looked[k]:
+            assert np.array_equal(out, rows[k - 1][0])  # the frame looked at before
+    assert any(info.frozen for _, info in rows)

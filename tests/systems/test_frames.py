@@ -72,13 +72,16 @@ def test_unwatched_frames_are_not_looked_at_and_not_plausible():
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     monitor_context = monitor.GetMyContextFromRoot(context)
-    verdicts, lasts = [], []
+    verdicts, lasts, looked = [], [], []
+    assert not monitor.GetOutputPort("looked").Eval(monitor_context)  # nothing yet
     for k, watch in enumerate([True, False, False, True, False]):
         diagram.get_input_port(0).FixValue(context, watch)
         simulator.AdvanceTo(0.1 * k + 0.05)
         verdicts.append(bool(monitor.GetOutputPort("frame_ok").Eval(monitor_context)))
+        looked.append(bool(monitor.GetOutputPort("looked").Eval(monitor_context)))
         lasts.append(monitor.state_of(monitor_context).last_good)
     assert verdicts == [True, False, False, True, False]
+    assert looked == [True, False, False, True, False]
     assert camera.renders == 2  # the two watched frames only
     assert monitor.state_of(monitor_context).check.reason == "not watched"
     # the last good frame is kept

@@ -53,7 +53,7 @@ def _snake_loop(scene, *, black=(), faults: FaultSpec | None = None, **snake_opt
     stage = None
     if faults is not None:
         stage = builder.AddSystem(CameraFaults(faults, period=PERIOD))
-        builder.Connect(image, stage.get_input_port())
+        builder.Connect(image, stage.GetInputPort("grey_image"))
         image = stage.GetOutputPort("grey_image")
     snake = builder.AddNamedSystem("snake", Snake(
         scene.initial_points, rule="combined", iterations_per_update=60, period=PERIOD,
@@ -113,7 +113,7 @@ def test_camera_faults_seed_lives_in_the_context():
         builder = DiagramBuilder()
         frames = builder.AddSystem(Frames(image))
         stage = builder.AddSystem(CameraFaults(spec, period=PERIOD))
-        builder.Connect(frames.get_output_port(), stage.get_input_port())
+        builder.Connect(frames.get_output_port(), stage.GetInputPort("grey_image"))
         diagram = builder.Build()
         context = diagram.CreateDefaultContext()
         if seed is not None:

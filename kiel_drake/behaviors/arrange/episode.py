@@ -6,8 +6,8 @@ One Diagram: overhead camera → GreyCamera [→ CameraFaults] → ObjectExtract
 closing gripper and the sequencer checks the grasp with it; a FrameMonitor judges the
 frames a decision may use (dropped, frozen, brightness jump: no decision is taken on it,
 issue 18): the sequencer's ``camera_wanted`` says which, so the camera (rendered 2× and
-averaged down, ``camera_supersample``) renders 27 frames of a 16 s trial, not 165 (with a
-faulty camera, every frame passes CameraFaults and all are judged); the RelationChecker
+averaged down, ``camera_supersample``) renders 27 frames of a 16 s trial, not 165 (a
+faulty camera's CameraFaults keeps only the frames looked at, too); the RelationChecker
 looks at the result with the arm back home, and the sequencer declares success only when
 the camera sees the relation restored. Where the objects are comes
 only from the camera (the arm waits at its home pose, out of view, while the image is
@@ -219,11 +219,11 @@ class ArrangeLoop:
                         self._sequencer.GetInputPort("relation_check"))
         for system in (self._detector, self._sequencer):
             builder.Connect(monitor.GetOutputPort("frame_ok"), system.GetInputPort("frame_ok"))
-        if self._faults is None:
-            # only the frames a decision may use are looked at, so only those are rendered
-            # (a faulty camera's frames all pass through CameraFaults anyway)
-            builder.Connect(self._sequencer.GetOutputPort("camera_wanted"),
-                            monitor.GetInputPort("watch"))
+        # only the frames a decision may use are looked at, so only those are rendered
+        builder.Connect(self._sequencer.GetOutputPort("camera_wanted"),
+                        monitor.GetInputPort("watch"))
+        if self._faults is not None:  # it keeps (and renders) only the frames looked at
+            builder.Connect(monitor.GetOutputPort("looked"), self._faults.GetInputPort("watch"))
         for port in ("rx90.position", "gripper.position"):
             builder.Connect(self._sequencer.GetOutputPort(port),
                             self._station.GetInputPort(port))

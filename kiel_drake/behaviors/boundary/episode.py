@@ -188,7 +188,7 @@ class BoundaryLoop:
         builder.Connect(self._station.GetOutputPort(f"{camera}.rgba"), self._grey.get_input_port())
         image = self._grey.get_output_port()
         if self._faults is not None:
-            builder.Connect(image, self._faults.get_input_port())
+            builder.Connect(image, self._faults.GetInputPort("grey_image"))
             image = self._faults.GetOutputPort("grey_image")
         builder.Connect(image, self._snake.GetInputPort("grey_image"))
         builder.Connect(self._snake.GetOutputPort("contour"),

@@ -138,7 +138,7 @@ class AttractionLoop:
             if spec.active:
                 faults = builder.AddNamedSystem(f"{name}.faults", CameraFaults(
                     spec, period=a.period))
-                builder.Connect(image, faults.get_input_port())
+                builder.Connect(image, faults.GetInputPort("grey_image"))
                 image = faults.GetOutputPort("grey_image")
                 self.faults.append(faults)
             images.append(image)
