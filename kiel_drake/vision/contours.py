@@ -76,7 +76,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
+from types import ModuleType
 from typing import Any
 
 import cv2
@@ -97,6 +98,21 @@ _BOX3, _BOX5, _BOX7 = (np.ones((k, k), np.uint8) for k in (3, 5, 7))
 # the intervals between the samples, nearest to the contour pixel first (stable: on a tie
 # the one further out comes first)
 _NEAREST_FIRST = np.argsort(np.abs(0.5 * (_STEPS[:-1] + _STEPS[1:])), kind="stable")
+
+
+@cache
+def _compiled() -> ModuleType | None:
+    """The numba kernels (:mod:`kiel_drake.vision.contour_kernels`), or None without numba.
+
+    With them the per-object work runs compiled, all objects at once (``_*_compiled``
+    below); without them the numpy versions run, which are also the kernels' twins in
+    the tests. The results are the same.
+    """
+    try:
+        from kiel_drake.vision import contour_kernels
+    except ImportError:  # numba missing or unusable: the numpy versions run
+        return None
+    return contour_kernels
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,6 +235,33 @@ def _auto_bright(blur: np.ndarray, bg: np.ndarray | np.float32) -> bool:
     return _percentile(dev, 99.9) >= -_percentile(dev, 0.1)
 
 
+def _auto_bright_compiled(kern: ModuleType, blur: np.ndarray, bg: np.ndarray) -> bool:
+    """:func:`_auto_bright` with the kernels: only the tails the two percentiles need are
+    selected (by :func:`contour_kernels.deviation_tails`), in one pass."""
+    h, w = blur.shape
+    n = ((h + 1) // 2) * ((w + 1) // 2)
+    k_low = int(np.floor((n - 1) * 0.1 / 100.0))
+    k_high = int(np.floor((n - 1) * 99.9 / 100.0))
+    n_low = min(n, k_low + 2)
+    n_high = min(n, n - k_high)
+    low, high = kern.deviation_tails(blur, bg, n_low, n_high)
+    hi = _percentile_of_sorted(high, n - n_high, n, 99.9)
+    return hi >= -_percentile_of_sorted(low, 0, n, 0.1)
+
+
+def _percentile_of_sorted(tail: np.ndarray, first: int, n: int, q: float) -> float:
+    """:func:`_percentile` of ``n`` values of which ``tail`` are the ascending order
+    statistics ``first, first + 1, …`` (it must hold the ones needed)."""
+    pos = (n - 1) * q / 100.0
+    k = int(np.floor(pos))
+    t = pos - k
+    a = float(tail[k - first])
+    if t == 0.0 or k + 1 >= n:
+        return a
+    b = float(tail[k + 1 - first])
+    return a + (b - a) * t
+
+
 def _percentile(x: np.ndarray, q: float) -> float:
     """``np.percentile(x, q)`` of a non-empty 1-D array by single selections (numpy's
     selection of several order statistics at once is much slower)."""
@@ -337,6 +380,27 @@ def _refine(
     return points.astype(np.float64) + k[:, None] * n
 
 
+def _refine_compiled(
+    kern: ModuleType,
+    points: np.ndarray,
+    flat: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    level: np.ndarray,
+    contrast: np.ndarray,
+) -> np.ndarray:
+    """:func:`_refine` with the kernels (``level`` and ``contrast`` one per point); the
+    sampling is still ``cv2.remap``'s."""
+    n, ok, mx, my = kern.refine_maps(points, gx, gy, _STEPS32)
+    chunks = [
+        cv2.remap(flat, mx[r:r + _REMAP_ROWS], my[r:r + _REMAP_ROWS], cv2.INTER_LINEAR,
+                  borderMode=cv2.BORDER_REPLICATE)
+        for r in range(0, mx.shape[0], _REMAP_ROWS)
+    ]
+    prof = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+    return kern.refine_crossings(points, prof, n, ok, level, contrast, _STEPS, _NEAREST_FIRST)
+
+
 def _oriented(poly: np.ndarray) -> np.ndarray:
     """The polygon with interior on the left in the y-up frame ``(u, −v)`` (negative
     shoelace area in ``(u, v)``), vertex 0 kept first."""
@@ -429,6 +493,84 @@ def _simple_polygons(
                 pass
         else:
             out.append(_simple_polygon(b, raws[k], epsilon, start=1, first=poly))
+    return out
+
+
+def _validated(
+    cands: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, TurningFunction] | None:
+    """The first candidate whose turning function can be computed, with it, or None."""
+    for cand in cands:
+        try:
+            return cand, turning_function(cand * _FLIP_V)
+        except ValueError:
+            pass
+    return None
+
+
+def _simple_polygons_compiled(
+    kern: ModuleType, boundaries: list[np.ndarray], raws: list[np.ndarray], epsilon: float
+) -> list[tuple[np.ndarray | None, TurningFunction | None]]:
+    """:func:`_simple_polygons` with the kernels: the steps of :func:`_approx` and
+    :func:`_polish` between and after the ``approxPolyDP`` calls are done for all
+    boundaries at once; numpy computes the ``arctan2`` between them (see
+    :mod:`kiel_drake.vision.contour_kernels`)."""
+    nobj = len(boundaries)
+    if nobj == 0:
+        return []
+    offsets = np.zeros(nobj + 1, np.int64)
+    offsets[1:] = np.cumsum([b.shape[0] for b in boundaries])
+    b64 = np.ascontiguousarray(np.concatenate(boundaries), dtype=np.float64)
+    b32 = b64.astype(np.float32)
+    ends = offsets.tolist()
+
+    def dp(pts32: np.ndarray, use: list[bool]) -> tuple[np.ndarray, np.ndarray]:
+        polys = [
+            cv2.approxPolyDP(pts32[ends[k]:ends[k + 1]].reshape(-1, 1, 2), epsilon, True)
+            .reshape(-1, 2) if use[k] else np.zeros((0, 2), np.float32)
+            for k in range(nobj)
+        ]
+        poly_offsets = np.zeros(nobj + 1, np.int64)
+        poly_offsets[1:] = np.cumsum([p.shape[0] for p in polys])
+        return np.ascontiguousarray(np.concatenate(polys)), poly_offsets
+
+    # _approx: approxPolyDP, restart at the sharpest corner, approxPolyDP, prune
+    p32, p_off = dp(b32, [True] * nobj)
+    cross, dot = kern.turn_parts(p32, p_off)
+    turn = np.abs(np.arctan2(cross, dot))
+    starts, r64, r32 = kern.rolled_boundaries(
+        turn, p32, p32.view(np.uint64).ravel(), p_off, b32.view(np.uint64).ravel(), b64, b32,
+        offsets)
+    q32, q_off = dp(r32, (starts >= 0).tolist())
+    count, v_off, verts, vidx = kern.pruned_vertices(
+        q32, q32.view(np.uint64).ravel(), q_off, r32.view(np.uint64).ravel(), r64, offsets,
+        starts, epsilon)
+    # _polish: chamfers, line fits, corners (and _oriented)
+    chord, chamfer, fit, state, n_in, mean, sxx, syy, sxy = kern.line_sums(
+        b64, offsets, verts, vidx, v_off, epsilon)
+    a = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    u = np.column_stack((np.cos(a), np.sin(a)))
+    res, res_count, oriented = kern.polished_polygons(
+        b64, offsets, verts, vidx, v_off, epsilon, chord, chamfer, fit, state, n_in, mean, u,
+        _SIN_10)
+
+    out: list[tuple[np.ndarray | None, TurningFunction | None]] = []
+    v_ends = v_off.tolist()
+    q_ends = q_off.tolist()
+    for k, (b, c) in enumerate(zip(boundaries, count.tolist(), strict=True)):
+        if starts[k] < 0 or q_ends[k + 1] - q_ends[k] < 3:  # _approx: fewer than 3 vertices
+            out.append(_simple_polygon(b, raws[k], epsilon, start=1))
+            continue
+        if c < 3:  # _approx gave the approxPolyDP polygon, without indices: not polished
+            poly = _oriented(q32[q_ends[k]:q_ends[k + 1]].astype(np.float64))
+            polished = poly
+        else:
+            va, vb = v_ends[k], v_ends[k + 1]
+            poly = oriented[va:vb].copy()
+            polished = res[va:va + int(res_count[k])].copy()
+        found = _validated((polished, poly))
+        out.append(found if found is not None
+                   else _simple_polygon(b, raws[k], epsilon, start=1, first=poly))
     return out
 
 
@@ -769,7 +911,13 @@ def extract_objects(
     gray = img.astype(np.float32)
     blur = cv2.GaussianBlur(gray, (0, 0), blur_sigma) if blur_sigma > 0 else gray
     bg = _background(blur, size)
-    bright = polarity == "bright" if polarity != "auto" else _auto_bright(blur, bg)
+    kern = _compiled()
+    if polarity != "auto":
+        bright = polarity == "bright"
+    elif kern is not None and isinstance(bg, np.ndarray):
+        bright = _auto_bright_compiled(kern, blur, bg)
+    else:
+        bright = _auto_bright(blur, bg)
     flat = np.subtract(blur, bg, out=gray) if bright else np.subtract(bg, blur, out=gray)
     # the positive part (the opposite polarity is no evidence of objects), its sum, and
     # it clipped to 0..255 for Otsu's threshold
@@ -789,9 +937,14 @@ def extract_objects(
         return []
     # Otsu splits table from the *average* object; a dim object would be cut. Lower the
     # threshold to just above the table's own spread (median + 6 MAD of the table class).
-    table = flat[::3, ::3][~above[::3, ::3]]
-    med = _median(table)
-    mad = 1.4826 * _median(np.abs(table - med))
+    med = mad = math.nan
+    if kern is not None:
+        med, mad = kern.table_spread(flat, above)
+        mad = 1.4826 * mad
+    if math.isnan(med):
+        table = flat[::3, ::3][~above[::3, ::3]]
+        med = _median(table)
+        mad = 1.4826 * _median(np.abs(table - med))
     thr = min(float(thr), med + max(6.0 * mad, 0.5 * min_contrast))
     mask = np.greater(flat, thr, out=above).view(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _BOX3)
@@ -808,7 +961,7 @@ def extract_objects(
         if cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) < min_area:
             continue
         if refine:
-            level, obj_contrast = _object_level(flat, c, float(thr), contrast)
+            level, obj_contrast = _object_level(flat, c, float(thr), contrast, kern)
         else:
             level = obj_contrast = 0.0
         kept.append((c, raw, level, obj_contrast))
@@ -816,7 +969,7 @@ def extract_objects(
         # all contours in one pass (each with its own level and contrast)
         raws = [k[1] for k in kept]
         sizes = [r.shape[0] for r in raws]
-        refined = _refine(
+        args = (
             np.concatenate(raws),
             flat,
             gx,
@@ -824,6 +977,7 @@ def extract_objects(
             np.repeat([k[2] for k in kept], sizes),
             np.repeat([k[3] for k in kept], sizes),
         )
+        refined = _refine(*args) if kern is None else _refine_compiled(kern, *args)
         boundaries = np.split(refined, np.cumsum(sizes)[:-1])
     else:
         boundaries = [k[1].astype(np.float64) for k in kept]
@@ -833,7 +987,9 @@ def extract_objects(
         signed, cen = _centroid(boundary)
         if abs(signed) >= min_area:
             measured.append((raw, boundary, signed, cen))
-    polygons = _simple_polygons([m[1] for m in measured], [m[0] for m in measured], epsilon)
+    bounds, raws = [m[1] for m in measured], [m[0] for m in measured]
+    polygons = (_simple_polygons(bounds, raws, epsilon) if kern is None
+                else _simple_polygons_compiled(kern, bounds, raws, epsilon))
 
     objects: list[FlatObject] = []
     for (raw, boundary, signed, cen), (polygon, tf) in zip(measured, polygons, strict=True):
@@ -869,10 +1025,14 @@ def extract_objects(
 
 
 def _object_level(
-    flat: np.ndarray, c: np.ndarray, default: float, default_contrast: float
+    flat: np.ndarray,
+    c: np.ndarray,
+    default: float,
+    default_contrast: float,
+    kern: ModuleType | None = None,
 ) -> tuple[float, float]:
     """Half way between the median flattened level inside the object and just outside it,
-    and the difference of the two."""
+    and the difference of the two (the medians by ``kern.ring_medians`` when given)."""
     h, w = flat.shape
     x, y, bw, bh = cv2.boundingRect(c)
     m = 5
@@ -882,6 +1042,11 @@ def _object_level(
     mask = np.zeros(roi.shape, np.uint8)
     cv2.drawContours(mask, [c], -1, 1, thickness=-1, offset=(-x0, -y0))
     inner = cv2.erode(mask, _BOX5)
+    if kern is not None:  # the kernel takes the medians
+        hi, lo = kern.ring_medians(roi, inner, cv2.dilate(mask, _BOX7), cv2.dilate(mask, _BOX3))
+        if math.isnan(hi):
+            return default, default_contrast
+        return 0.5 * (hi + lo), hi - lo
     outer = cv2.dilate(mask, _BOX7) - cv2.dilate(mask, _BOX3)
     vin = roi[inner > 0]
     vout = roi[outer > 0]

@@ -1,0 +1,765 @@
+"""Compiled loops behind :mod:`kiel_drake.vision.contours` (numba).
+
+The same computations as numpy functions of :mod:`kiel_drake.vision.contours`, written as
+loops and compiled by numba. Per object the numpy versions work on arrays of some ten to a
+few hundred elements, where the time goes into the overhead of each of many small array
+operations, not into arithmetic; the loops do not have it, and they take all objects of an
+image at once (concatenated arrays with offsets), so the Python loop over objects does
+little. Compiled here:
+
+- the polygon stage after ``cv2.approxPolyDP`` (``contours._approx``, ``_indices_of``,
+  ``_deviations``, ``_polish_prepare``, ``_segment_lines``, ``_polish_finish``):
+  :func:`turn_parts`, :func:`rolled_boundaries`, :func:`pruned_vertices`,
+  :func:`line_sums`, :func:`polished_polygons`;
+- the sub-pixel refinement (``contours._refine``) around ``cv2.remap``, which still does
+  the sampling: :func:`refine_maps`, :func:`refine_crossings`;
+- the order statistics of the segmentation: :func:`deviation_tails`
+  (``contours._auto_bright``), :func:`ring_medians` (``contours._object_level``),
+  :func:`table_spread` (the table's median and MAD in ``contours.extract_objects``).
+
+The kernels give the numpy versions' results bit for bit, with one exception:
+``numpy.arctan2`` (which numpy computes with its own SIMD code) is not called here; the
+callers compute it with numpy between :func:`turn_parts` and :func:`rolled_boundaries`
+and between :func:`line_sums` and :func:`polished_polygons`. The tests check every kernel
+against its numpy twin.
+
+Compiled on first use with ``cache=True`` (numba keeps the machine code next to this file
+in ``__pycache__``, or in its user-wide cache directory when that is not writable); when
+no cache directory is writable at all the kernels are compiled in memory in every process.
+Importing this module imports numba; :mod:`kiel_drake.vision.contours` imports it only
+when a kernel is first needed, and uses its numpy versions when numba cannot be imported.
+
+Not in the report: an implementation detail of §1.4.2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = [
+    "turn_parts", "rolled_boundaries", "indices_of", "deviations", "pruned_vertices",
+    "line_sums", "polished_polygons", "refine_maps", "refine_crossings",
+    "deviation_tails", "ring_medians", "table_spread", "select",
+]
+
+
+def _jit(fn):
+    """``numba.njit`` with an on-disk cache when a writable cache directory exists.
+
+    numba looks for a cache directory when the function is decorated and raises
+    RuntimeError when it finds none: then the function is compiled in memory only.
+    """
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:  # numba found no writable cache directory
+        return numba.njit(cache=False, nogil=True)(fn)
+
+
+# --------------------------------------------------------------------------- selection
+
+
+@_jit
+def select(x, k):
+    """Partially sort ``x`` in place so that ``x[k]`` is its k-th smallest value, every
+    value before it ≤ and every value after it ≥; returns ``x[k]`` (quickselect with a
+    three-way partition, so that repeated values cost nothing; median-of-three pivot)."""
+    lo = 0
+    hi = x.shape[0] - 1
+    while lo < hi:
+        a = x[lo]
+        b = x[(lo + hi) // 2]
+        c = x[hi]
+        if a > b:
+            a, b = b, a
+        if b > c:
+            b = c
+        pivot = a if a > b else b  # the median of the three
+        lt = lo
+        i = lo
+        gt = hi
+        while i <= gt:
+            if x[i] < pivot:
+                x[lt], x[i] = x[i], x[lt]
+                lt += 1
+                i += 1
+            elif x[i] > pivot:
+                x[gt], x[i] = x[i], x[gt]
+                gt -= 1
+            else:
+                i += 1
+        if k < lt:
+            hi = lt - 1
+        elif k > gt:
+            lo = gt + 1
+        else:
+            return x[k]
+    return x[k]
+
+
+@_jit
+def _median(x):
+    """``contours._median`` of a non-empty 1-D array (partially sorts ``x`` in place)."""
+    n = x.shape[0]
+    k = n // 2
+    a = np.float64(select(x, k))
+    if n % 2:
+        return a
+    b = np.float64(x[0])
+    for i in range(1, k):
+        if x[i] > b:
+            b = np.float64(x[i])
+    return 0.5 * (b + a)
+
+
+@_jit
+def _push_smallest(heap, size, value):
+    """Keep in the max-heap ``heap[:cap]`` the ``cap`` smallest values seen; returns the
+    new size."""
+    cap = heap.shape[0]
+    if size < cap:
+        i = size
+        heap[i] = value
+        while i > 0:
+            p = (i - 1) // 2
+            if heap[p] < heap[i]:
+                heap[p], heap[i] = heap[i], heap[p]
+                i = p
+            else:
+                break
+        return size + 1
+    if not value < heap[0]:
+        return size
+    heap[0] = value
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= cap:
+            break
+        if c + 1 < cap and heap[c + 1] > heap[c]:
+            c += 1
+        if heap[c] > heap[i]:
+            heap[c], heap[i] = heap[i], heap[c]
+            i = c
+        else:
+            break
+    return size
+
+
+@_jit
+def deviation_tails(blur, bg, n_low, n_high):
+    """The ``n_low`` smallest and the ``n_high`` largest values of the deviation
+    ``blur - bg`` (float32) over every other pixel in both directions, as
+    ``contours._auto_bright`` takes it: both ascending."""
+    h, w = blur.shape
+    low = np.empty(n_low, np.float32)
+    high = np.empty(n_high, np.float32)  # a max-heap of the negated largest values
+    nl = 0
+    nh = 0
+    for i in range(0, h, 2):
+        for j in range(0, w, 2):
+            d = blur[i, j] - bg[i, j]
+            if nl < n_low or d < low[0]:
+                nl = _push_smallest(low, nl, d)
+            if nh < n_high or -d < high[0]:
+                nh = _push_smallest(high, nh, -d)
+    low = np.sort(low[:nl])
+    high = np.sort(-high[:nh])
+    return low, high
+
+
+@_jit
+def ring_medians(roi, inner, outer_big, outer_small):
+    """``contours._object_level``'s medians: of ``roi`` where ``inner`` is set and where
+    ``outer_big - outer_small`` (uint8) is not 0; NaN, NaN for an empty set."""
+    h, w = roi.shape
+    vin = np.empty(h * w, np.float32)
+    vout = np.empty(h * w, np.float32)
+    ni = 0
+    no = 0
+    for i in range(h):
+        for j in range(w):
+            if inner[i, j] > 0:
+                vin[ni] = roi[i, j]
+                ni += 1
+            if outer_big[i, j] != outer_small[i, j]:  # their uint8 difference > 0
+                vout[no] = roi[i, j]
+                no += 1
+    if ni == 0 or no == 0:
+        return np.nan, np.nan
+    return _median(vin[:ni]), _median(vout[:no])
+
+
+@_jit
+def table_spread(flat, above):
+    """The median of ``flat[::3, ::3]`` where ``above[::3, ::3]`` is False, and the median
+    of the absolute deviations (float32, as numpy subtracts a Python float from float32
+    values) from it: the table's level and spread in
+    ``contours.extract_objects`` (NaN, NaN when there is no such pixel)."""
+    h, w = flat.shape
+    vals = np.empty(((h + 2) // 3) * ((w + 2) // 3), np.float32)
+    n = 0
+    for i in range(0, h, 3):
+        for j in range(0, w, 3):
+            if not above[i, j]:
+                vals[n] = flat[i, j]
+                n += 1
+    if n == 0:
+        return np.nan, np.nan
+    vals = vals[:n]
+    dev = vals.copy()
+    med = _median(vals)
+    m32 = np.float32(med)
+    for i in range(n):
+        dev[i] = abs(dev[i] - m32)
+    return med, _median(dev)
+
+
+# --------------------------------------------------------------------------- refinement
+
+
+@_jit
+def refine_maps(points, gx, gy, steps32):
+    """The first half of ``contours._refine``: the unit gradient ``n`` (0 where the
+    gradient is below 1e-6) at the contour pixels ``points`` and the float32 sample maps
+    ``steps32 · n + (u, v)`` for ``cv2.remap``. Returns ``n``, ``ok``, ``mx``, ``my``."""
+    npt = points.shape[0]
+    ns = steps32.shape[0]
+    nrm = np.zeros((npt, 2))
+    ok = np.zeros(npt, np.bool_)
+    mx = np.empty((npt, ns), np.float32)
+    my = np.empty((npt, ns), np.float32)
+    for p in range(npt):
+        u = points[p, 0]
+        v = points[p, 1]
+        g0 = np.float64(gx[v, u])
+        g1 = np.float64(gy[v, u])
+        norm = math.hypot(g0, g1)
+        if norm > 1e-6:
+            ok[p] = True
+            nrm[p, 0] = g0 / norm
+            nrm[p, 1] = g1 / norm
+        n0 = np.float32(nrm[p, 0])
+        n1 = np.float32(nrm[p, 1])
+        u32 = np.float32(u)
+        v32 = np.float32(v)
+        for s in range(ns):
+            mx[p, s] = steps32[s] * n0 + u32
+            my[p, s] = steps32[s] * n1 + v32
+    return nrm, ok, mx, my
+
+
+@_jit
+def refine_crossings(points, prof, nrm, ok, level, contrast, steps, nearest_first):
+    """The second half of ``contours._refine``: from the profiles ``prof`` sampled along
+    the gradient, the local level (or the object's, where the contrast is weak), its
+    upward crossing nearest to the contour pixel, and the refined points."""
+    npt = prof.shape[0]
+    ns = prof.shape[1]
+    out = np.empty((npt, 2))
+    dstep = steps[1] - steps[0]
+    for p in range(npt):
+        # the means of numpy: (a + b) + c, then / 3
+        inside = np.float64(prof[p, ns - 3]) + np.float64(prof[p, ns - 2])
+        inside = (inside + np.float64(prof[p, ns - 1])) / 3.0
+        outside = np.float64(prof[p, 0]) + np.float64(prof[p, 1])
+        outside = (outside + np.float64(prof[p, 2])) / 3.0
+        local = 0.5 * (inside + outside)
+        lev = level[p] if (inside - outside) < 0.5 * contrast[p] else local
+        i = nearest_first[0]
+        found = False
+        for t in range(nearest_first.shape[0]):
+            s = nearest_first[t]
+            if prof[p, s + 1] > lev and not prof[p, s] > lev:
+                i = s
+                found = True
+                break
+        found = found and ok[p]
+        p0 = prof[p, i] - lev
+        p1 = prof[p, i + 1] - lev
+        if p1 != p0:
+            frac = -p0 / (p1 - p0)
+        else:
+            frac = 0.5
+        k = steps[i] + frac * dstep
+        if not found:
+            k = 0.0
+        out[p, 0] = np.float64(points[p, 0]) + k * nrm[p, 0]
+        out[p, 1] = np.float64(points[p, 1]) + k * nrm[p, 1]
+    return out
+
+
+# --------------------------------------------------------------------------- polygons
+
+
+@_jit
+def turn_parts(poly, offsets):
+    """For the concatenated polygons ``poly[offsets[k]:offsets[k + 1]]`` (float32): the
+    cross and dot products of the incoming and outgoing edge at every vertex (float64),
+    whose ``arctan2`` is the turn ``contours._approx`` restarts at."""
+    n = poly.shape[0]
+    cross = np.zeros(n)
+    dot = np.zeros(n)
+    for k in range(offsets.shape[0] - 1):
+        a = offsets[k]
+        b = offsets[k + 1]
+        c = b - a
+        for j in range(c):
+            i0 = a + (j - 1) % c
+            i1 = a + j
+            i2 = a + (j + 1) % c
+            ix = np.float64(poly[i1, 0]) - np.float64(poly[i0, 0])
+            iy = np.float64(poly[i1, 1]) - np.float64(poly[i0, 1])
+            ox = np.float64(poly[i2, 0]) - np.float64(poly[i1, 0])
+            oy = np.float64(poly[i2, 1]) - np.float64(poly[i1, 1])
+            cross[i1] = ix * oy - iy * ox
+            dot[i1] = ix * ox + iy * oy
+    return cross, dot
+
+
+@_jit
+def _index_of(key, x, y, bits, curve, a, b):
+    """``contours._indices_of`` for one point (bits ``key``, float64 ``x``, ``y``) on the
+    curve ``a:b``: the first row with the same bits, else the nearest; relative to ``a``."""
+    for i in range(a, b):
+        if bits[i] == key:
+            return i - a
+    best = -1
+    dmin = 0.0
+    for i in range(a, b):
+        dx = x - curve[i, 0]
+        dy = y - curve[i, 1]
+        d = dx * dx + dy * dy
+        if best < 0 or d < dmin:
+            best = i
+            dmin = d
+    return best - a
+
+
+@_jit
+def indices_of(points32, bits_points, bits_curve, curve):
+    """``contours._indices_of`` (one curve): ``bits_*`` are the float32 rows as uint64."""
+    out = np.empty(points32.shape[0], np.int64)
+    for j in range(points32.shape[0]):
+        out[j] = _index_of(bits_points[j], np.float64(points32[j, 0]), np.float64(points32[j, 1]),
+                           bits_curve, curve, 0, curve.shape[0])
+    return out
+
+
+@_jit
+def rolled_boundaries(turn, poly32, bits_poly, poly_offsets, bits_b, b64, b32, offsets):
+    """Step two of ``contours._approx`` for concatenated objects: the start index (the
+    boundary point of the sharpest vertex of the first polygon; -1 for a first polygon of
+    fewer than 3 vertices) and the boundaries rolled to start there (float64 and float32).
+    """
+    nobj = offsets.shape[0] - 1
+    starts = np.full(nobj, -1, np.int64)
+    r64 = np.empty_like(b64)
+    r32 = np.empty_like(b32)
+    for k in range(nobj):
+        a = offsets[k]
+        b = offsets[k + 1]
+        m = b - a
+        pa = poly_offsets[k]
+        pb = poly_offsets[k + 1]
+        if pb - pa >= 3:
+            best = pa
+            for j in range(pa + 1, pb):
+                if turn[j] > turn[best]:
+                    best = j
+            starts[k] = _index_of(bits_poly[best], np.float64(poly32[best, 0]),
+                                  np.float64(poly32[best, 1]), bits_b, b64, a, b)
+        s = max(starts[k], 0)
+        for i in range(m):
+            src = a + (i + s) % m
+            r64[a + i, 0] = b64[src, 0]
+            r64[a + i, 1] = b64[src, 1]
+            r32[a + i, 0] = b32[src, 0]
+            r32[a + i, 1] = b32[src, 1]
+    return starts, r64, r32
+
+
+@_jit
+def _deviation(curve, a, b, base, m):
+    """Largest distance of the points ``a..b`` (cyclic, of the curve of ``m`` points at
+    ``base``) from the chord ``a``–``b`` (its largest distance from ``a`` for a null chord)."""
+    p0x = curve[base + a, 0]
+    p0y = curve[base + a, 1]
+    d0 = curve[base + b, 0] - p0x
+    d1 = curve[base + b, 1] - p0y
+    length = math.hypot(d0, d1)
+    end = b if b > a else b + m
+    dev = 0.0
+    for t in range(a, end + 1):
+        i = base + (t % m if t >= m else t)
+        qx = curve[i, 0] - p0x
+        qy = curve[i, 1] - p0y
+        if length == 0.0:
+            c = math.hypot(qx, qy)
+        else:
+            c = abs(qx * d1 - qy * d0)
+        if t == a or c > dev:
+            dev = c
+    if length == 0.0:
+        return dev
+    return dev / length
+
+
+@_jit
+def deviations(curve, idx):
+    """``contours._deviations`` (one closed curve, vertex indices ``idx``)."""
+    n = idx.shape[0]
+    m = curve.shape[0]
+    out = np.empty(n)
+    for j in range(n):
+        out[j] = _deviation(curve, idx[(j - 1) % n], idx[(j + 1) % n], 0, m)
+    return out
+
+
+@_jit
+def pruned_vertices(poly32, bits_poly, poly_offsets, bits_r, r64, offsets, starts, epsilon):
+    """The rest of ``contours._approx`` for concatenated objects, given the polygons
+    ``approxPolyDP`` found on the boundaries rolled to ``starts``: their vertices' indices
+    in the rolled boundaries (sorted, repeats dropped), then the greedy pruning.
+
+    Returns ``count`` (per object; below 3: ``_approx`` gives the approxPolyDP polygon
+    without indices) and, for the objects with ``count ≥ 3``, concatenated at
+    ``vert_offsets``: the vertices and their indices in the boundaries as they were
+    before rolling."""
+    nobj = offsets.shape[0] - 1
+    buf = np.empty(poly32.shape[0], np.int64)
+    count = np.zeros(nobj, np.int64)
+    for k in range(nobj):
+        a = offsets[k]
+        m = offsets[k + 1] - a
+        pa = poly_offsets[k]
+        n = poly_offsets[k + 1] - pa
+        if n < 3:
+            count[k] = n
+            continue
+        idx = buf[pa:pa + n]
+        for j in range(n):
+            idx[j] = _index_of(bits_poly[pa + j], np.float64(poly32[pa + j, 0]),
+                               np.float64(poly32[pa + j, 1]), bits_r, r64, a, a + m)
+        idx.sort()
+        c = 1
+        for j in range(1, n):
+            if idx[j] > idx[c - 1]:
+                idx[c] = idx[j]
+                c += 1
+        if c < 3:
+            count[k] = c
+            continue
+        devs = np.empty(c)
+        for j in range(c):
+            devs[j] = _deviation(r64, idx[(j - 1) % c], idx[(j + 1) % c], a, m)
+        while c > 3:
+            j = 0
+            for t in range(1, c):
+                if devs[t] < devs[j]:
+                    j = t
+            if devs[j] > epsilon:
+                break
+            for t in range(j, c - 1):
+                idx[t] = idx[t + 1]
+                devs[t] = devs[t + 1]
+            c -= 1
+            jp = (j - 1) % c
+            jn = j % c
+            devs[jp] = _deviation(r64, idx[(jp - 1) % c], idx[(jp + 1) % c], a, m)
+            devs[jn] = _deviation(r64, idx[(jn - 1) % c], idx[(jn + 1) % c], a, m)
+        count[k] = c
+    vert_offsets = np.zeros(nobj + 1, np.int64)
+    for k in range(nobj):
+        vert_offsets[k + 1] = vert_offsets[k] + (count[k] if count[k] >= 3 else 0)
+    nv = vert_offsets[nobj]
+    verts = np.empty((nv, 2))
+    vidx = np.empty(nv, np.int64)
+    for k in range(nobj):
+        a = offsets[k]
+        m = offsets[k + 1] - a
+        v = vert_offsets[k]
+        pa = poly_offsets[k]
+        for j in range(vert_offsets[k + 1] - v):
+            ix = buf[pa + j]
+            verts[v + j, 0] = r64[a + ix, 0]
+            verts[v + j, 1] = r64[a + ix, 1]
+            vidx[v + j] = (ix + starts[k]) % m
+    return count, vert_offsets, verts, vidx
+
+
+@_jit
+def _chamfers(poly, pa, n, chord, chamfer):
+    """``contours._polish_prepare``'s edge lengths and chamfer edges of one polygon."""
+    for i in range(n):
+        j = pa + (i + 1) % n
+        chord[i] = math.hypot(poly[j, 0] - poly[pa + i, 0], poly[j, 1] - poly[pa + i, 1])
+    for i in range(n):
+        neighbour = min(chord[(i - 1) % n], chord[(i + 1) % n])
+        chamfer[i] = chord[i] < 10.0 and chord[i] < 0.4 * neighbour
+    if n >= 4:
+        two = np.empty(n, np.bool_)
+        for i in range(n):
+            pair = chord[i] + chord[(i + 1) % n]
+            two[i] = pair < 10.0 and pair < 0.4 * min(chord[(i - 1) % n], chord[(i + 2) % n])
+        for i in range(n):
+            chamfer[i] = chamfer[i] or two[i] or two[(i - 1) % n]
+
+
+@_jit
+def _stretch(boundary, base, m, cum, i0, i1, chord):
+    """``contours._segment_lines``' stretch from ``i0`` to ``i1`` (cyclic) on the boundary
+    of ``m`` points at ``base``: its end (in the doubled boundary) and the arc range kept
+    (2 px, at most a fifth of its length, trimmed at both ends)."""
+    total = cum[m]
+    end = i1 if i1 >= i0 else i1 + m
+    last = end % m if end >= m else end
+    length = (cum[last] - cum[i0]) % total
+    if not length > 0:
+        length = chord
+    trim = min(2.0, 0.2 * length)
+    return end, trim, length - trim
+
+
+@_jit
+def _cum(boundary, base, m):
+    """Arc lengths along the closed boundary of ``m`` points at ``base`` (``m + 1``)."""
+    cum = np.empty(m + 1)
+    cum[0] = 0.0
+    s = 0.0
+    for i in range(m):
+        j = base + (i + 1) % m
+        s += math.hypot(boundary[j, 0] - boundary[base + i, 0],
+                        boundary[j, 1] - boundary[base + i, 1])
+        cum[i + 1] = s
+    return cum
+
+
+@_jit
+def line_sums(boundary, offsets, poly, idx, poly_offsets, epsilon):
+    """``contours._polish_prepare`` and the sums of ``contours._segment_lines`` for
+    concatenated objects: object ``k``'s polygon is ``poly[poly_offsets[k]:...]`` with
+    vertex indices ``idx`` (same offsets) in ``boundary[offsets[k]:offsets[k + 1]]``.
+
+    Returns, per vertex (edge from it to the next): the edge length ``chord``, ``chamfer``
+    and ``fit`` (a line is fitted along it); per object ``state`` (0: nothing to sharpen,
+    1: sharpen); and per fitted edge (in vertex order): the number of points used, their
+    mean and second moments ``sxx``, ``syy``, ``sxy`` about it.
+    """
+    nobj = offsets.shape[0] - 1
+    nv = poly.shape[0]
+    chord = np.zeros(nv)
+    chamfer = np.zeros(nv, np.bool_)
+    fit = np.zeros(nv, np.bool_)
+    state = np.zeros(nobj, np.int64)
+    min_fit = max(4.0, 3.0 * epsilon)
+    for k in range(nobj):
+        pa = poly_offsets[k]
+        n = poly_offsets[k + 1] - pa
+        m = offsets[k + 1] - offsets[k]
+        if n < 3 or m < 8:
+            continue
+        _chamfers(poly, pa, n, chord[pa:pa + n], chamfer[pa:pa + n])
+        all_chamfer = True
+        for i in range(n):
+            if not chamfer[pa + i]:
+                all_chamfer = False
+        if all_chamfer:
+            continue
+        state[k] = 1
+        for i in range(n):
+            fit[pa + i] = not chamfer[pa + i] and chord[pa + i] >= min_fit
+    nfit = 0
+    for i in range(nv):
+        if fit[i]:
+            nfit += 1
+    n_in = np.zeros(nfit, np.int64)
+    mean = np.zeros((nfit, 2))
+    sxx = np.zeros(nfit)
+    syy = np.zeros(nfit)
+    sxy = np.zeros(nfit)
+    f = 0
+    for k in range(nobj):
+        if state[k] == 0:
+            continue
+        pa = poly_offsets[k]
+        n = poly_offsets[k + 1] - pa
+        base = offsets[k]
+        m = offsets[k + 1] - base
+        cum = _cum(boundary, base, m)
+        total = cum[m]
+        for i in range(n):
+            if not fit[pa + i]:
+                continue
+            i0 = idx[pa + i]
+            i1 = idx[pa + (i + 1) % n]
+            end, lo, hi = _stretch(boundary, base, m, cum, i0, i1, chord[pa + i])
+            cnt = 0
+            sx = 0.0
+            sy = 0.0
+            for t in range(i0, end + 1):
+                pos = t - m if t >= m else t
+                arc = (cum[pos] - cum[i0]) % total
+                if arc >= lo and arc <= hi:
+                    cnt += 1
+                    sx += boundary[base + pos, 0]
+                    sy += boundary[base + pos, 1]
+            safe = max(np.float64(cnt), 1.0)
+            cx = sx / safe
+            cy = sy / safe
+            a_xx = 0.0
+            a_yy = 0.0
+            a_xy = 0.0
+            for t in range(i0, end + 1):
+                pos = t - m if t >= m else t
+                arc = (cum[pos] - cum[i0]) % total
+                if arc >= lo and arc <= hi:
+                    dx = boundary[base + pos, 0] - cx
+                    dy = boundary[base + pos, 1] - cy
+                    a_xx += dx * dx
+                    a_yy += dy * dy
+                    a_xy += dx * dy
+            n_in[f] = cnt
+            mean[f, 0] = cx
+            mean[f, 1] = cy
+            sxx[f] = a_xx
+            syy[f] = a_yy
+            sxy[f] = a_xy
+            f += 1
+    return chord, chamfer, fit, state, n_in, mean, sxx, syy, sxy
+
+
+@_jit
+def _rms(boundary, base, m, cum, i0, i1, chord, cx, cy, ux, uy):
+    """RMS distance of a stretch's points from the line through ``(cx, cy)`` along
+    ``(ux, uy)`` (``contours._segment_lines``)."""
+    total = cum[m]
+    end, lo, hi = _stretch(boundary, base, m, cum, i0, i1, chord)
+    cnt = 0
+    s = 0.0
+    for t in range(i0, end + 1):
+        pos = t - m if t >= m else t
+        arc = (cum[pos] - cum[i0]) % total
+        if arc >= lo and arc <= hi:
+            cnt += 1
+            dx = boundary[base + pos, 0] - cx
+            dy = boundary[base + pos, 1] - cy
+            r = dy * ux - dx * uy
+            s += r * r
+    return math.sqrt(s / max(np.float64(cnt), 1.0))
+
+
+@_jit
+def _signed_area(p, a, b):
+    s = 0.0
+    n = b - a
+    for i in range(n):
+        j = a + (i + 1) % n
+        s += p[a + i, 0] * p[j, 1] - p[j, 0] * p[a + i, 1]
+    return 0.5 * s
+
+
+@_jit
+def _oriented_into(src, a, b, dst, d):
+    """``contours._oriented`` of ``src[a:b]`` written to ``dst[d:]``."""
+    n = b - a
+    rev = _signed_area(src, a, b) > 0
+    for i in range(n):
+        j = a + ((n - i) % n if rev else i)
+        dst[d + i, 0] = src[j, 0]
+        dst[d + i, 1] = src[j, 1]
+
+
+@_jit
+def polished_polygons(boundary, offsets, poly, idx, poly_offsets, epsilon, chord, chamfer,
+                      fit, state, n_in, mean, u, sin_min):
+    """``contours._polish_finish`` for concatenated objects, given :func:`line_sums` and
+    the lines' unit directions ``u`` (from numpy's ``arctan2``, cos and sin), and the
+    orientation of ``contours._oriented``. Returns the polished polygons (object ``k``'s
+    at ``poly_offsets[k]``, ``count[k]`` vertices), ``count`` and the oriented polygons
+    ``poly``."""
+    nobj = offsets.shape[0] - 1
+    nv = poly.shape[0]
+    res = np.empty((nv, 2))
+    count = np.zeros(nobj, np.int64)
+    oriented = np.empty((nv, 2))
+    straight_rms = 0.25 * epsilon
+    f = 0
+    for k in range(nobj):
+        pa = poly_offsets[k]
+        n = poly_offsets[k + 1] - pa
+        _oriented_into(poly, pa, pa + n, oriented, pa)
+        if state[k] == 0:
+            _oriented_into(poly, pa, pa + n, res, pa)
+            count[k] = n
+            continue
+        base = offsets[k]
+        m = offsets[k + 1] - base
+        cum = _cum(boundary, base, m)
+        has_line = np.zeros(n, np.bool_)
+        straight = np.zeros(n, np.bool_)
+        line = np.zeros((n, 4))
+        for i in range(n):
+            if not fit[pa + i]:
+                continue
+            if n_in[f] >= 3:
+                rms = _rms(boundary, base, m, cum, idx[pa + i], idx[pa + (i + 1) % n],
+                           chord[pa + i], mean[f, 0], mean[f, 1], u[f, 0], u[f, 1])
+                has_line[i] = True
+                straight[i] = rms <= straight_rms
+                line[i, 0] = mean[f, 0]
+                line[i, 1] = mean[f, 1]
+                line[i, 2] = u[f, 0]
+                line[i, 3] = u[f, 1]
+            f += 1
+        edges = np.empty(n, np.int64)
+        ne = 0
+        for i in range(n):
+            if not chamfer[pa + i]:
+                edges[ne] = i
+                ne += 1
+        out = np.empty((n, 2))
+        no = 0
+        for e in range(ne):
+            kk = edges[e]
+            kn = edges[(e + 1) % ne]
+            stop = kn + (n if kn <= kk else 0)
+            nreg = stop - kk
+            replaced = False
+            if has_line[kk] and has_line[kn] and (nreg > 1 or (straight[kk] and straight[kn])):
+                c1x, c1y, u1x, u1y = line[kk, 0], line[kk, 1], line[kk, 2], line[kk, 3]
+                c2x, c2y, u2x, u2y = line[kn, 0], line[kn, 1], line[kn, 2], line[kn, 3]
+                sin = u1x * u2y - u1y * u2x
+                if abs(sin) >= sin_min:
+                    lam = ((c2x - c1x) * u2y - (c2y - c1y) * u2x) / sin
+                    x0 = c1x + lam * u1x
+                    x1 = c1y + lam * u1y
+                    short = 0.0
+                    for t in range(kk + 1, stop):
+                        short += chord[pa + t % n]
+                    near = np.inf
+                    for t in range(kk + 1, stop + 1):
+                        j = pa + t % n
+                        dd = math.hypot(x0 - poly[j, 0], x1 - poly[j, 1])
+                        if dd < near:
+                            near = dd
+                    if near <= 3.0 + short:
+                        out[no, 0] = x0
+                        out[no, 1] = x1
+                        no += 1
+                        replaced = True
+            if not replaced:
+                for t in range(kk + 1, stop + 1):
+                    j = pa + t % n
+                    out[no, 0] = poly[j, 0]
+                    out[no, 1] = poly[j, 1]
+                    no += 1
+        if no >= 3:
+            _oriented_into(out, 0, no, res, pa)
+            count[k] = no
+        else:
+            _oriented_into(poly, pa, pa + n, res, pa)
+            count[k] = n
+    return res, count, oriented
