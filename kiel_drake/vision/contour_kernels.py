@@ -42,7 +42,7 @@ import numpy as np
 __all__ = [
     "turn_parts", "rolled_boundaries", "indices_of", "deviations", "pruned_vertices",
     "line_sums", "polished_polygons", "refine_maps", "refine_crossings",
-    "deviation_tails", "ring_medians", "table_spread", "select",
+    "deviation_tails", "ring_medians", "table_spread", "select", "order_stats",
 ]
 
 
@@ -100,18 +100,66 @@ def select(x, k):
 
 
 @_jit
+def order_stats(x, r0, r1):
+    """The order statistics ``r0 ≤ r1`` of the non-empty array ``x`` (``x`` is reordered).
+
+    The values are counted into 1024 bins of equal width between their minimum and
+    maximum (the bin is a non-decreasing function of the value, so the order is kept),
+    and only the bins holding the two ranks are searched (:func:`select`): three passes
+    instead of quickselect's many."""
+    n = x.shape[0]
+    lo = np.float64(x[0])
+    hi = lo
+    for i in range(1, n):
+        v = np.float64(x[i])
+        if v < lo:
+            lo = v
+        elif v > hi:
+            hi = v
+    if not hi > lo or n < 64:
+        a = select(x, r0)
+        if r1 == r0:
+            return a, a
+        return a, select(x, r1)
+    nb = 1024
+    scale = nb / (hi - lo)
+    hist = np.zeros(nb, np.int64)
+    for i in range(n):
+        b = int((np.float64(x[i]) - lo) * scale)
+        hist[min(b, nb - 1)] += 1
+    before = 0
+    b0 = 0
+    while before + hist[b0] <= r0:
+        before += hist[b0]
+        b0 += 1
+    b1 = b0
+    upto = before + hist[b0]
+    while upto <= r1:
+        b1 += 1
+        upto += hist[b1]
+    buf = np.empty(upto - before, x.dtype)
+    c = 0
+    for i in range(n):
+        b = min(int((np.float64(x[i]) - lo) * scale), nb - 1)
+        if b0 <= b <= b1:
+            buf[c] = x[i]
+            c += 1
+    a = select(buf, r0 - before)
+    if r1 == r0:
+        return a, a
+    return a, select(buf, r1 - before)
+
+
+@_jit
 def _median(x):
-    """``contours._median`` of a non-empty 1-D array (partially sorts ``x`` in place)."""
+    """``contours._median`` of a non-empty 1-D array (reorders ``x``)."""
     n = x.shape[0]
     k = n // 2
-    a = np.float64(select(x, k))
     if n % 2:
-        return a
-    b = np.float64(x[0])
-    for i in range(1, k):
-        if x[i] > b:
-            b = np.float64(x[i])
-    return 0.5 * (b + a)
+        a, _ = order_stats(x, k, k)
+        return np.float64(a)
+    b, a = order_stats(x, k - 1, k)
+    return 0.5 * (np.float64(b) + np.float64(a))
 
 
 @_jit
