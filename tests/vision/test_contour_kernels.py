@@ -1,0 +1,233 @@
+"""The numba kernels of the contour stage equal their numpy twins in contours.py."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from kiel_drake.benchmarks.recognition import SHAPES, random_scene, render_scene
+from kiel_drake.vision import contours as C
+
+K = pytest.importorskip("kiel_drake.vision.contour_kernels")
+
+NAMES = [*SHAPES, "screw_nut"]
+
+
+def scene(seed: int) -> np.ndarray:
+    return render_scene(random_scene(np.random.default_rng(seed), NAMES))
+
+
+@pytest.fixture(scope="module")
+def stages():
+    """The intermediate arrays of extract_objects on a few scenes."""
+    out = []
+    for seed in (0, 1, 2):
+        img = scene(seed)
+        gray = img.astype(np.float32)
+        blur = cv2.GaussianBlur(gray, (0, 0), 1.0)
+        bg = C._background(blur, 256)
+        bright = C._auto_bright(blur, bg)
+        flat = blur - bg if bright else bg - blur
+        f8 = np.clip(flat, 0, 255).astype(np.uint8)
+        thr, _ = cv2.threshold(f8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        mask = cv2.morphologyEx((flat > thr).view(np.uint8), cv2.MORPH_OPEN, C._BOX3)
+        cs, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cs = [c for c in cs if c.shape[0] >= 20]
+        gx = cv2.Sobel(flat, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(flat, cv2.CV_32F, 0, 1, ksize=3)
+        out.append((blur, bg, flat, float(thr), cs, gx, gy))
+    return out
+
+
+def boundaries_of(stage):
+    _, _, flat, thr, cs, gx, gy = stage
+    levels = [C._object_level(flat, c, thr, 30.0) for c in cs]
+    sizes = [c.shape[0] for c in cs]
+    ref = C._refine(np.concatenate([c.reshape(-1, 2) for c in cs]), flat, gx, gy,
+                    np.repeat([lv[0] for lv in levels], sizes),
+                    np.repeat([lv[1] for lv in levels], sizes))
+    return np.split(ref, np.cumsum(sizes)[:-1]), [c.reshape(-1, 2) for c in cs]
+
+
+def test_kernels_are_in_use():
+    assert C._compiled() is K  # numba is a dependency: the fast path runs
+
+
+def test_extract_objects_same_with_and_without_kernels(monkeypatch):
+    imgs = [scene(s) for s in range(4)]
+    fast = [C.extract_objects(i) for i in imgs]
+    monkeypatch.setattr(C, "_compiled", lambda: None)
+    slow = [C.extract_objects(i) for i in imgs]
+    assert sum(len(f) for f in fast) > 20
+    for f, s in zip(fast, slow, strict=True):
+        assert len(f) == len(s)
+        for a, b in zip(f, s, strict=True):
+            np.testing.assert_array_equal(a.polygon, b.polygon)
+            np.testing.assert_array_equal(a.boundary, b.boundary)
+            assert (a.area, a.length, a.whole) == (b.area, b.length, b.whole)
+
+
+def test_select_and_order_stats_on_random_inputs():
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 3, 10, 63, 64, 65, 1000, 5001):
+        for kind in ("normal", "ints", "heavy"):
+            x = rng.normal(size=n)
+            if kind == "ints":
+                x = rng.integers(0, 4, n).astype(float)
+            elif kind == "heavy":
+                x = rng.standard_cauchy(n)
+            x = x.astype(np.float32)
+            srt = np.sort(x)
+            for k in {0, n // 2, n - 1}:
+                assert K.select(x.copy(), k) == srt[k]
+                r1 = min(k + 1, n - 1)
+                assert K.order_stats(x.copy(), k, r1) == (srt[k], srt[r1])
+            assert K._median(x.copy()) == C._median(x)
+
+
+def test_deviation_tails_and_auto_bright(stages):
+    rng = np.random.default_rng(1)
+    for blur, bg, *_ in stages:
+        assert C._auto_bright_compiled(K, blur, bg) == C._auto_bright(blur, bg)
+        dev = np.sort((blur[::2, ::2] - bg[::2, ::2]).ravel())
+        low, high = K.deviation_tails(blur, bg, 70, 80)
+        np.testing.assert_array_equal(low, dev[:70])
+        np.testing.assert_array_equal(high, dev[-80:])
+    for shape in ((3, 3), (5, 8), (33, 17), (200, 101)):
+        blur = rng.normal(100, 30, shape).astype(np.float32)
+        bg = rng.normal(100, 5, shape).astype(np.float32)
+        assert C._auto_bright_compiled(K, blur, bg) == C._auto_bright(blur, bg)
+        blur = 2 * bg - blur  # the other polarity
+        assert C._auto_bright_compiled(K, blur, bg) == C._auto_bright(blur, bg)
+
+
+def test_table_spread(stages):
+    for _, _, flat, thr, *_ in stages:
+        above = flat > thr
+        table = flat[::3, ::3][~above[::3, ::3]]
+        med = C._median(table)
+        mad = C._median(np.abs(table - med))
+        assert K.table_spread(flat, above) == (med, mad)
+
+
+def test_ring_medians(stages):
+    for _, _, flat, thr, cs, *_ in stages:
+        for c in cs:
+            fast = C._object_level(flat, c, thr, 1.0, K)
+            assert fast == C._object_level(flat, c, thr, 1.0)
+            assert fast != (thr, 1.0)  # the medians were taken
+    # a mask without interior: the defaults
+    roi = np.ones((9, 9), np.float32)
+    one = np.zeros((9, 9), np.uint8)
+    one[4, 4] = 1
+    assert np.isnan(K.ring_medians(roi, cv2.erode(one, C._BOX5), cv2.dilate(one, C._BOX7),
+                                   cv2.dilate(one, C._BOX3))[0])
+
+
+def test_refine_kernels(stages):
+    rng = np.random.default_rng(2)
+    for _, _, flat, thr, cs, gx, gy in stages:
+        pts = np.concatenate([c.reshape(-1, 2) for c in cs])
+        level = rng.uniform(0.5 * thr, 1.5 * thr, pts.shape[0])
+        contrast = rng.uniform(0, 60, pts.shape[0])
+        old = C._refine(pts, flat, gx, gy, level, contrast)
+        new = C._refine_compiled(K, pts, flat, gx, gy, level, contrast)
+        np.testing.assert_array_equal(new, old)
+        assert np.abs(old - pts).max() > 0.1  # the points moved
+    # random points on a random image, including flat (zero-gradient) places
+    img = cv2.GaussianBlur(rng.uniform(0, 100, (60, 70)).astype(np.float32), (0, 0), 2)
+    img[:20, :20] = 5.0
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+    pts = np.column_stack((rng.integers(0, 70, 3000), rng.integers(0, 60, 3000))).astype(np.int32)
+    level = rng.uniform(20, 80, 3000)
+    contrast = rng.uniform(0, 20, 3000)
+    np.testing.assert_array_equal(C._refine_compiled(K, pts, img, gx, gy, level, contrast),
+                                  C._refine(pts, img, gx, gy, level, contrast))
+
+
+def test_indices_and_deviations_on_random_inputs():
+    rng = np.random.default_rng(3)
+    for m in (5, 40, 300):
+        curve = rng.normal(0, 50, (m, 2))
+        curve[m // 2] = curve[1]  # a repeated point: the first one is found
+        c32 = np.ascontiguousarray(curve, dtype=np.float32)
+        pick = np.sort(rng.choice(m, min(m, 12), replace=False))
+        p32 = c32[pick].copy()
+        p32[0] += 0.01  # not on the curve: the nearest point
+        got = K.indices_of(p32, p32.view(np.uint64).ravel(), c32.view(np.uint64).ravel(),
+                           curve)
+        np.testing.assert_array_equal(got, C._indices_of(p32, c32, curve))
+        idx = np.unique(rng.choice(m, min(m, 8), replace=False))
+        if idx.shape[0] >= 3:
+            np.testing.assert_array_equal(K.deviations(curve, idx), C._deviations(curve, idx))
+        dup = curve.copy()
+        dup[idx[2 % idx.shape[0]]] = dup[idx[0]]  # a null chord
+        if idx.shape[0] == 3:
+            np.testing.assert_array_equal(K.deviations(dup, idx), C._deviations(dup, idx))
+
+
+def test_polygon_stage_equals_numpy(stages):
+    """The kernels of _simple_polygons, on real boundaries, refined and raw, and with
+    several tolerances."""
+    n = 0
+    for stage in stages:
+        bounds, raws = boundaries_of(stage)
+        raws64 = [r.astype(np.float64) for r in raws]
+        for b, eps in ((bounds, 1.2), (bounds, 0.6), (bounds, 3.0), (raws64, 1.2)):
+            new = C._simple_polygons_compiled(K, b, raws, eps)
+            old = C._simple_polygons(b, raws, eps)
+            for (pn, tn), (po, to) in zip(new, old, strict=True):
+                n += 1
+                np.testing.assert_array_equal(pn, po)
+                assert (tn is None) == (to is None)
+    assert n > 60
+
+
+def test_polygon_stage_parts(stages):
+    """_approx and _polish piece by piece, against the numpy versions."""
+    bounds, _ = boundaries_of(stages[0])
+    eps = 1.2
+    for b in bounds:
+        poly, idx = C._approx(b, eps)
+        offsets = np.array([0, b.shape[0]])
+        b32 = b.astype(np.float32)
+        p32 = cv2.approxPolyDP(b32.reshape(-1, 1, 2), eps, True).reshape(-1, 2)
+        p_off = np.array([0, p32.shape[0]])
+        cross, dot = K.turn_parts(p32, p_off)
+        turn = np.abs(np.arctan2(cross, dot))
+        starts, r64, r32 = K.rolled_boundaries(turn, p32, p32.view(np.uint64).ravel(), p_off,
+                                               b32.view(np.uint64).ravel(), b, b32, offsets)
+        np.testing.assert_array_equal(r64, np.roll(b, -starts[0], axis=0))
+        q32 = cv2.approxPolyDP(r32.reshape(-1, 1, 2), eps, True).reshape(-1, 2)
+        count, v_off, verts, vidx = K.pruned_vertices(
+            q32, q32.view(np.uint64).ravel(), np.array([0, q32.shape[0]]),
+            r32.view(np.uint64).ravel(), r64, offsets, starts, eps)
+        np.testing.assert_array_equal(verts, poly)
+        np.testing.assert_array_equal(vidx, idx)
+        sums = K.line_sums(b, offsets, verts, vidx, v_off, eps)
+        chord, chamfer, fit, state, n_in, mean, sxx, syy, sxy = sums
+        prep = C._polish_prepare(poly, idx, b, eps)
+        assert state[0] == (prep is not None)
+        if prep is None:
+            continue
+        _, chord0, chamfer0, fit0 = prep
+        np.testing.assert_array_equal(chord, chord0)
+        np.testing.assert_array_equal(chamfer, chamfer0)
+        np.testing.assert_array_equal(fit.nonzero()[0], fit0)
+        a = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+        u = np.column_stack((np.cos(a), np.sin(a)))
+        res, res_count, oriented = K.polished_polygons(
+            b, offsets, verts, vidx, v_off, eps, chord, chamfer, fit, state, n_in, mean, u,
+            C._SIN_10)
+        if fit0.size:
+            lines = C._segment_lines(b, prep[0], idx[fit0].astype(np.int64),
+                                     idx[(fit0 + 1) % poly.shape[0]].astype(np.int64),
+                                     chord0[fit0])
+            np.testing.assert_array_equal(n_in, lines[0])
+            np.testing.assert_array_equal(mean, lines[1])
+            np.testing.assert_array_equal(u, lines[2])
+        np.testing.assert_array_equal(res[:res_count[0]],
+                                      C._oriented(C._polish(poly, idx, b, eps)))
+        np.testing.assert_array_equal(oriented, C._oriented(poly))
