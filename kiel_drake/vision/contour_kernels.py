@@ -20,7 +20,10 @@ little. Compiled here:
 The kernels give the numpy versions' results bit for bit, with one exception:
 ``numpy.arctan2`` (which numpy computes with its own SIMD code) is not called here; the
 callers compute it with numpy between :func:`turn_parts` and :func:`rolled_boundaries`
-and between :func:`line_sums` and :func:`polished_polygons`. The tests check every kernel
+and between :func:`line_sums` and :func:`polished_polygons`. (The distance of a corner from
+the polygon in :func:`polished_polygons` is the C library's ``hypot``, as numpy's, where
+``contours._polish_finish`` uses Python's ``math.hypot``, which can differ in the last bit:
+that can only matter when the distance ties with its limit.) The tests check every kernel
 against its numpy twin.
 
 Compiled on first use with ``cache=True`` (numba keeps the machine code next to this file
