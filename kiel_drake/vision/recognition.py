@@ -94,12 +94,14 @@ object as model m when m is the nearest of all models and negatives and ``d_O â‰
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import cv2
@@ -965,8 +967,6 @@ def refine_rotation(
                              tol)[0]
 
 
-
-
 def _refine_rotations(
     jobs: Sequence[tuple[np.ndarray, np.ndarray, float, float]],
     iterations: int,
@@ -974,7 +974,62 @@ def _refine_rotations(
     tol: float,
 ) -> list[float]:
     """:func:`refine_rotation` of several (model points, object points, scale, rotation)
-    pairs (validated) at once.
+    pairs (validated) at once, each pair as on its own (each stops by itself).
+
+    Runs the numba kernel :func:`kiel_drake.vision.recognition_kernels.refine_rotations`
+    (exact nearest boundary points from a grid per object boundary), or, without numba,
+    :func:`_refine_rotations_numpy`; the two agree to rounding.
+    """
+    kernels = _compiled()
+    if kernels is None:
+        return _refine_rotations_numpy(jobs, iterations, max_points, tol)
+    if not jobs:
+        return []
+    a_list, b_list = [], []
+    for a_pts, b_pts, _, _ in jobs:
+        if a_pts.shape[0] > max_points:
+            a_pts = a_pts[_subsample(a_pts.shape[0], max_points)]
+        a_list.append(a_pts)
+        b_list.append(b_pts)
+    a_off = np.zeros(len(jobs) + 1, dtype=np.int64)
+    np.cumsum([a.shape[0] for a in a_list], out=a_off[1:])
+    b_off = np.zeros(len(jobs) + 1, dtype=np.int64)
+    np.cumsum([b.shape[0] for b in b_list], out=b_off[1:])
+    phi, _ = kernels.refine_rotations(
+        np.concatenate(a_list), a_off, np.array([float(job[2]) for job in jobs]),
+        np.concatenate(b_list), b_off, np.array([float(job[3]) for job in jobs]),
+        int(iterations), float(tol),
+    )
+    return [_wrap(p) for p in phi.tolist()]
+
+
+@functools.cache
+def _subsample(n: int, max_points: int) -> np.ndarray:
+    """Indices of ``max_points`` of ``n`` points, evenly spread (as the numpy version)."""
+    idx = np.linspace(0, n - 1, max_points).astype(int)
+    idx.flags.writeable = False
+    return idx
+
+
+@functools.cache
+def _compiled() -> ModuleType | None:
+    """The numba kernels (:mod:`kiel_drake.vision.recognition_kernels`), or None without
+    numba."""
+    try:
+        from kiel_drake.vision import recognition_kernels
+    except ImportError:  # numba missing or unusable: the numpy version runs
+        return None
+    return recognition_kernels
+
+
+def _refine_rotations_numpy(
+    jobs: Sequence[tuple[np.ndarray, np.ndarray, float, float]],
+    iterations: int,
+    max_points: int,
+    tol: float,
+) -> list[float]:
+    """:func:`_refine_rotations` in numpy and SciPy: it runs without numba, and the tests
+    compare the compiled kernel with it.
 
     The pairs are iterated together, each as on its own (each stops by itself): their
     object boundaries share one k-d tree, pair i shifted by ``i Â· sep`` along x with ``sep``
