@@ -93,9 +93,9 @@ object as model m when m is the nearest of all models and negatives and ``d_O �
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
+import math
 import os
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
@@ -162,6 +162,7 @@ CHIRAL_FACTOR = 1.5
 SPREAD_VIEWS = 16
 """Views drawn by :func:`model_spread`."""
 _FLIP_V = np.array([1.0, -1.0])
+_TWO_PI = 2.0 * math.pi
 # defaults of refine_rotation, also used by recognise
 _REFINE_ITERATIONS, _REFINE_MAX_POINTS, _REFINE_TOLERANCE = 10, 400, 1e-5
 
@@ -983,21 +984,50 @@ def _refine_rotations(
     kernels = _compiled()
     if kernels is None:
         return _refine_rotations_numpy(jobs, iterations, max_points, tol)
-    if not jobs:
+    zero = np.zeros(2)
+    return _refine_compiled(kernels, [(a, zero, b, zero, scale, phi)
+                                      for a, b, scale, phi in jobs],
+                            iterations, max_points, tol)
+
+
+def _refine_centred(
+    pairs: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]],
+    iterations: int,
+    max_points: int,
+    tol: float,
+) -> list[float]:
+    """:func:`_refine_rotations` of (model boundary, model centre, object boundary, object
+    centre, scale, rotation): the points are taken relative to their centres inside the
+    kernel (the same differences as ``boundary − centre`` in numpy)."""
+    kernels = _compiled()
+    if kernels is None:
+        return _refine_rotations_numpy([(a - ca, b - cb, scale, phi)
+                                        for a, ca, b, cb, scale, phi in pairs],
+                                       iterations, max_points, tol)
+    return _refine_compiled(kernels, pairs, iterations, max_points, tol)
+
+
+def _refine_compiled(
+    kernels: ModuleType,
+    pairs: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]],
+    iterations: int,
+    max_points: int,
+    tol: float,
+) -> list[float]:
+    """:func:`_refine_centred` by the kernel (validated pairs, float arrays)."""
+    if not pairs:
         return []
-    a_list, b_list = [], []
-    for a_pts, b_pts, _, _ in jobs:
-        if a_pts.shape[0] > max_points:
-            a_pts = a_pts[_subsample(a_pts.shape[0], max_points)]
-        a_list.append(a_pts)
-        b_list.append(b_pts)
-    a_off = np.zeros(len(jobs) + 1, dtype=np.int64)
-    np.cumsum([a.shape[0] for a in a_list], out=a_off[1:])
-    b_off = np.zeros(len(jobs) + 1, dtype=np.int64)
-    np.cumsum([b.shape[0] for b in b_list], out=b_off[1:])
+    a_list = [p[0] if p[0].shape[0] <= max_points else p[0][_subsample(p[0].shape[0], max_points)]
+              for p in pairs]
+    b_list = [p[2] for p in pairs]
+    a_off = np.zeros(len(pairs) + 1, dtype=np.int64)
+    a_off[1:] = [x.shape[0] for x in a_list]
+    b_off = np.zeros(len(pairs) + 1, dtype=np.int64)
+    b_off[1:] = [x.shape[0] for x in b_list]
     phi, _ = kernels.refine_rotations(
-        np.concatenate(a_list), a_off, np.array([float(job[2]) for job in jobs]),
-        np.concatenate(b_list), b_off, np.array([float(job[3]) for job in jobs]),
+        np.concatenate(a_list), a_off.cumsum(), np.array([p[1] for p in pairs], dtype=float),
+        np.array([p[4] for p in pairs], dtype=float), np.concatenate(b_list), b_off.cumsum(),
+        np.array([p[3] for p in pairs], dtype=float), np.array([p[5] for p in pairs], dtype=float),
         int(iterations), float(tol),
     )
     return [_wrap(p) for p in phi.tolist()]
@@ -1107,9 +1137,10 @@ def _refine_rotations_numpy(
 
 
 def _wrap(phi: float) -> float:
-    """Wrap an angle to (−π, π]."""
-    w = float(np.mod(phi + np.pi, 2.0 * np.pi) - np.pi)
-    return w + 2.0 * np.pi if w <= -np.pi else w
+    """Wrap an angle to (−π, π] (Python's float ``%`` is ``numpy.mod``: the remainder of
+    ``fmod`` moved to the divisor's sign)."""
+    w = (phi + math.pi) % _TWO_PI - math.pi
+    return w + _TWO_PI if w <= -math.pi else w
 
 
 def _unmatched(obj: FlatObject, reason: str) -> Recognition:
@@ -1236,12 +1267,15 @@ def recognise(
             if abs(obj.normalised_area - m.normalised_area) > tol * m.normalised_area:
                 continue
             size = 0.0 if scale_invariant else _area_term(m.area, obj.area, omega)
-            out.append((float(np.hypot(abs(m.turning.spread - tf.spread), size)), k, size))
+            # math.hypot may differ from numpy's in the last bit: only the order of the
+            # candidates and the (tolerant) skipping test see it, not the result
+            out.append((math.hypot(abs(m.turning.spread - tf.spread), size), k, size))
         out.sort()
         return out
 
-    out: list[Recognition] = []
-    jobs: list[tuple[int, tuple[np.ndarray, np.ndarray, float, float]]] = []
+    out: list[Recognition | dict[str, Any]] = []  # dicts: made once the rotations are refined
+    jobs: list[tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float,
+                                float]]] = []
     for obj in objects:
         if not models:
             out.append(_unmatched(obj, "the library is empty"))
@@ -1275,19 +1309,21 @@ def recognise(
         else:
             refusal = None
         cen = np.asarray(obj.centroid, dtype=float)
-        scale = float(np.sqrt(obj.area / m.area))
+        scale = math.sqrt(obj.area / m.area)  # correctly rounded, as numpy.sqrt
+        rotation = float(match.rotation)
         if refine_pose and refusal is None:
-            jobs.append((len(out), (m.boundary - m.centroid, obj.boundary - cen, scale,
-                                    float(match.rotation))))
+            # refined below, all at once, before the Recognition is made
+            jobs.append((len(out), (m.boundary, m.centroid, obj.boundary, cen, scale,
+                                    rotation)))
         out.append(
-            Recognition(
+            dict(
                 object=obj,
                 model=m.name if refusal is None else None,
                 distance=d_o,
                 shape_distance=float(match.distance),
                 candidate=m.name,
-                rotation=float(match.rotation),
-                turning_rotation=float(match.rotation),
+                rotation=rotation,
+                turning_rotation=rotation,
                 centroid=cen,
                 translation=cen - m.centroid,
                 scale=scale,
@@ -1297,11 +1333,12 @@ def recognise(
             )
         )
     if jobs:  # refine the accepted objects' rotations, all at once (as one by one)
-        rotations = _refine_rotations(
-            [(np.asarray(a, dtype=float), np.asarray(o, dtype=float), sc, phi)
-             for _, (a, o, sc, phi) in jobs],
+        rotations = _refine_centred(
+            [(np.asarray(a, dtype=float), np.asarray(ca, dtype=float),
+              np.asarray(o, dtype=float), co, sc, phi)
+             for _, (a, ca, o, co, sc, phi) in jobs],
             _REFINE_ITERATIONS, _REFINE_MAX_POINTS, _REFINE_TOLERANCE,
         )
         for (k, _), rotation in zip(jobs, rotations, strict=True):
-            out[k] = dataclasses.replace(out[k], rotation=rotation)
-    return out
+            out[k]["rotation"] = rotation
+    return [r if isinstance(r, Recognition) else Recognition(**r) for r in out]

@@ -193,15 +193,16 @@ def _nearest(qx, qy, bx, by, x0, y0, inv_h, nx, ny, start, items):
 
 
 @_jit
-def refine_rotations(a, a_off, scale, b, b_off, phi0, iterations, tol):
+def refine_rotations(a, a_off, a_cen, scale, b, b_off, b_cen, phi0, iterations, tol):
     """Rotations of all pairs refined by iterated closest points, each pair on its own.
 
-    Parameters: ``a`` ``(NA, 2)`` model points ``(u, v)`` relative to their centre of area
-    (already subsampled), pair i's rows ``a_off[i]:a_off[i + 1]``; ``scale`` ``(n,)``;
-    ``b`` ``(NB, 2)`` object boundary points ``(u, v)`` relative to the object's centre,
-    ordered along the boundary, pair i's rows ``b_off[i]:b_off[i + 1]`` (at least one);
-    ``phi0`` ``(n,)`` initial rotations (rad, counter-clockwise in the y-up frame);
-    ``iterations`` the cap (at least one iteration runs); ``tol`` the step tolerance.
+    Parameters: ``a`` ``(NA, 2)`` model boundary points ``(u, v)`` (already subsampled),
+    pair i's rows ``a_off[i]:a_off[i + 1]``, taken relative to ``a_cen[i]`` (the model's
+    centre of area); ``scale`` ``(n,)``; ``b`` ``(NB, 2)`` object boundary points ``(u, v)``
+    ordered along the boundary, pair i's rows ``b_off[i]:b_off[i + 1]`` (at least one),
+    relative to ``b_cen[i]``; ``phi0`` ``(n,)`` initial rotations (rad, counter-clockwise
+    in the y-up frame); ``iterations`` the cap (at least one iteration runs); ``tol`` the
+    step tolerance.
 
     Returns ``(phi, steps)``: the rotations (not wrapped) and the number of iterations each
     pair ran.
@@ -212,9 +213,10 @@ def refine_rotations(a, a_off, scale, b, b_off, phi0, iterations, tol):
     # next, closed per pair), its direction, unit normal and 1 / length²
     bx = np.empty(nb_all)
     by = np.empty(nb_all)
-    for k in range(nb_all):
-        bx[k] = b[k, 0]
-        by[k] = -b[k, 1]
+    for i in range(n_pairs):
+        for k in range(b_off[i], b_off[i + 1]):
+            bx[k] = b[k, 0] - b_cen[i, 0]
+            by[k] = (b[k, 1] - b_cen[i, 1]) * -1.0
     ux = np.empty(nb_all)
     uy = np.empty(nb_all)
     nrx = np.empty(nb_all)
@@ -241,14 +243,16 @@ def refine_rotations(a, a_off, scale, b, b_off, phi0, iterations, tol):
             perimeter += len2 * inv_len
         x0, y0, inv_h, nx, ny, start, items = _build_grid(bx, by, lo, hi, perimeter)
         sc = scale[i]
+        mcx = a_cen[i, 0]
+        mcy = a_cen[i, 1]
         for _ in range(n_iter):
             c = math.cos(phi[i])
             s = math.sin(phi[i])
             num = 0.0
             den = 0.0
             for p in range(a_off[i], a_off[i + 1]):
-                px = a[p, 0] * sc
-                py = a[p, 1] * -sc
+                px = (a[p, 0] - mcx) * sc
+                py = (a[p, 1] - mcy) * -sc
                 ax = px * c - py * s  # rotated counter-clockwise by phi
                 ay = px * s + py * c
                 j = _nearest(ax, ay, bx, by, x0, y0, inv_h, nx, ny, start, items)

@@ -30,10 +30,11 @@ def run_kernel(jobs, iterations=ITER, max_points=MAX_POINTS, tol=TOL):
     a = [j[0][recognition._subsample(j[0].shape[0], max_points)]
          if j[0].shape[0] > max_points else j[0] for j in jobs]
     b = [j[1] for j in jobs]
+    zero = np.zeros((len(jobs), 2))
     phi, steps = kernels().refine_rotations(
         np.concatenate(a), np.r_[0, np.cumsum([x.shape[0] for x in a])].astype(np.int64),
-        np.array([j[2] for j in jobs], float), np.concatenate(b),
-        np.r_[0, np.cumsum([x.shape[0] for x in b])].astype(np.int64),
+        zero, np.array([j[2] for j in jobs], float), np.concatenate(b),
+        np.r_[0, np.cumsum([x.shape[0] for x in b])].astype(np.int64), zero,
         np.array([j[3] for j in jobs], float), iterations, tol)
     return wrap(phi), steps
 
@@ -200,7 +201,11 @@ def test_grid_search_finds_the_exact_nearest_point(seed):
         assert n_ties > 100
 
 
-def test_wrap_equals_numpy_mod():
+def test_wraps_equal_numpy_mod():
+    """recognition._wrap and turning._wrap_angle, in Python floats, are the numpy versions
+    they replace, bit for bit."""
+    from kiel_drake.vision import turning
+
     rng = np.random.default_rng(0)
     x = np.concatenate((rng.uniform(-20, 20, 2000), np.arange(-6, 7) * np.pi,
                         [0.0, -0.0, np.pi, -np.pi, np.nextafter(np.pi, 0), 1e-300]))
@@ -208,4 +213,5 @@ def test_wrap_equals_numpy_mod():
         w = float(np.mod(v + np.pi, 2.0 * np.pi) - np.pi)
         w = w + 2.0 * np.pi if w <= -np.pi else w
         assert recognition._wrap(v) == w
+        assert turning._wrap_angle(v) == w
         assert -np.pi < recognition._wrap(v) <= np.pi
