@@ -73,6 +73,7 @@ cannot be the best; not in the report or in Arkin et al.).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cache, cached_property
 from types import ModuleType
@@ -628,9 +629,10 @@ def _event_values(a: TurningFunction, b: TurningFunction) -> tuple[np.ndarray, n
 
 
 def _wrap_angle(phi: float) -> float:
-    """Wrap to (−π, π]."""
-    w = float(np.mod(phi + np.pi, TWO_PI) - np.pi)
-    if w <= -np.pi:
+    """Wrap to (−π, π] (Python's float ``%`` is ``numpy.mod``: the remainder of ``fmod``
+    moved to the divisor's sign)."""
+    w = (phi + math.pi) % TWO_PI - math.pi
+    if w <= -math.pi:
         w += TWO_PI
     return w
 
@@ -667,13 +669,9 @@ def turning_distance(poly_a: Any, poly_b: Any) -> TurningMatch:
     kernels = _compiled()
     if kernels is None:
         return _distance_numpy(a, b)
-    t, keys = kernels.event_keys(a.breakpoints, b.breakpoints)
-    kernels.sort_keys(keys)
-    var, phi, shift = kernels.distance_from_events(
-        a.breakpoints, a.angles, b.breakpoints, b.angles, t, keys, _MAX_CANDIDATES, _SNAP_TOL
-    )
-    return TurningMatch(distance=float(np.sqrt(var)), rotation=_wrap_angle(float(phi)),
-                        shift=float(shift))
+    var, phi, shift = kernels.distance(a.breakpoints, a.angles, b.breakpoints, b.angles,
+                                       _MAX_CANDIDATES, _SNAP_TOL)
+    return TurningMatch(distance=math.sqrt(var), rotation=_wrap_angle(phi), shift=shift)
 
 
 def _distance_numpy(a: TurningFunction, b: TurningFunction) -> TurningMatch:

@@ -7,8 +7,9 @@ overhead of some hundred small array operations, which compiled loops do not hav
 m·n events are sorted by a bucket sort (:func:`sort_keys`, linear time; ``numpy.sort``
 took 60–90 µs of a 64 × 64 distance, numba's own sort is slower still):
 :func:`event_keys` gives the shifts and sort keys, :func:`sort_keys` sorts them,
-:func:`distance_from_events` does the rest. The tests check every kernel against its numpy
-twin.
+:func:`distance_from_events` does the rest; :func:`distance` runs the three in one call
+(each call from Python costs a few µs, as much as a small distance). The tests check every
+kernel against its numpy twin.
 
 Compiled on first use with ``cache=True`` (numba keeps the machine code next to this file
 in ``__pycache__``, or in its user-wide cache directory when that is not writable); when
@@ -27,7 +28,7 @@ import numba
 import numpy as np
 
 __all__ = ["turning_parts", "first_intersection", "event_keys", "sort_keys",
-           "distance_from_events"]
+           "distance_from_events", "distance"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -553,3 +554,12 @@ def distance_from_events(sa, ta, sb, tb, t, keys, max_candidates, snap_tol):
         if var < best_var:
             best_var, best_phi, best_t = var, phi, tc
     return best_var, best_phi, best_t
+
+
+@_jit
+def distance(sa, ta, sb, tb, max_candidates, snap_tol):
+    """:func:`event_keys`, :func:`sort_keys` and :func:`distance_from_events` in one call:
+    ``(d2², φ, shift)`` of breakpoints and angles ``sa, ta`` (A) and ``sb, tb`` (B)."""
+    t, keys = event_keys(sa, sb)
+    sort_keys(keys)
+    return distance_from_events(sa, ta, sb, tb, t, keys, max_candidates, snap_tol)

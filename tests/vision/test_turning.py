@@ -438,6 +438,24 @@ def test_compiled_distance_equals_the_numpy_version(seed):
 
 @settings(max_examples=40, deadline=None)
 @given(seed=SEEDS)
+def test_fused_distance_kernel_equals_its_three_steps(seed):
+    from kiel_drake.vision import turning
+    from kiel_drake.vision import turning_kernels as tk
+
+    rng = np.random.default_rng(seed)
+    a = turning_function(random_polygon(rng, int(rng.integers(3, 40))))
+    b = turning_function(random_polygon(rng, int(rng.integers(3, 40))))
+    t, keys = tk.event_keys(a.breakpoints, b.breakpoints)
+    tk.sort_keys(keys)
+    steps = tk.distance_from_events(a.breakpoints, a.angles, b.breakpoints, b.angles, t, keys,
+                                    turning._MAX_CANDIDATES, turning._SNAP_TOL)
+    fused = tk.distance(a.breakpoints, a.angles, b.breakpoints, b.angles,
+                        turning._MAX_CANDIDATES, turning._SNAP_TOL)
+    assert fused == steps
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=SEEDS)
 def test_bucket_sort_of_the_events_equals_numpy_sort(seed):
     from kiel_drake.vision import turning_kernels
 
