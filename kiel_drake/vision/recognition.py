@@ -23,8 +23,9 @@ differences between two polygon approximations of the same outline (about 0.5° 
 the benchmark, 0.04° after refinement).
 
 Hand-written: the pre-selection, eq. 6, the acceptance rule and the rotation refinement
-(no library has them; SciPy's k-d tree finds the closest points); the metric itself lives
-in :mod:`kiel_drake.vision.turning`.
+(no library has them; compiled by numba in :mod:`kiel_drake.vision.recognition_kernels`,
+with a numpy version on SciPy's k-d tree when numba is missing); the metric itself lives in
+:mod:`kiel_drake.vision.turning`.
 
 Conventions
 -----------
@@ -46,7 +47,9 @@ Conventions
   :func:`~kiel_drake.vision.turning.turning_lower_bound`), and a model whose bound exceeds
   the best ``d_O`` found so far is skipped: it cannot be the best, so the result is that
   of comparing with every pre-selected model. The rotations of all accepted objects are
-  refined together (one k-d tree, the same result as one by one).
+  refined together, in one call of a compiled kernel (exact nearest boundary points from a
+  grid per object boundary; the same result as one by one, and as the numpy version with a
+  k-d tree to rounding).
 * Objects that touch the image border (``whole`` False) are reported unmatched unless
   ``skip_partial=False``.
 
