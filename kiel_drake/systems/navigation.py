@@ -167,7 +167,8 @@ class ObstacleDetector(LeafSystem):
 
                       ┌──────────────────┐
         grey_image ──→│                  │──→ obstacles  (ObstacleObservation)
-        rx90.state ──→│ ObstacleDetector │
+        rx90.state ──→│ ObstacleDetector │──→ looked     (bool: the last update read a frame)
+        watch ───────→│                  │
                       └──────────────────┘
 
     Every ``period`` s, when the arm is at rest, the current image and camera pose (forward
@@ -186,6 +187,13 @@ class ObstacleDetector(LeafSystem):
     (:func:`~kiel_drake.vision.plausibility.still_frames_agree`); the later frame is used,
     salt-and-pepper pixels removed (:func:`~kiel_drake.vision.plausibility.remove_impulse_noise`,
     which leaves a clean frame untouched). Each pose then costs one frame period more.
+
+    The optional ``watch`` input (bool; True when not connected) says whether a look is
+    wanted now (:class:`RBFNavigator`'s ``camera_wanted``: only the holds and back-offs of
+    its sensing moves make pairs): when False the detector reads no frame, so none is
+    rendered for it, and keeps its key image. ``looked`` (state) tells a
+    :class:`~kiel_drake.systems.camera.CameraFaults` upstream (its ``watch``) whether the
+    frame of the last update was read.
     """
 
     def __init__(
@@ -216,16 +224,25 @@ class ObstacleDetector(LeafSystem):
         self._confirm, self._check_frozen = bool(confirm_frames), bool(check_frozen)
         self.DeclareAbstractInputPort("grey_image", AbstractValue.Make(np.zeros((1, 1), np.uint8)))
         self.DeclareVectorInputPort("rx90.state", 12)
+        self._watch = self.DeclareAbstractInputPort("watch", AbstractValue.Make(True))
         self._obs = self.DeclareAbstractState(AbstractValue.Make(ObstacleObservation()))
         # (camera pose, image) of the frame waiting for the next one to confirm it
         self._candidate = self.DeclareAbstractState(AbstractValue.Make((None, None)))
+        self._looked = self.DeclareAbstractState(AbstractValue.Make(False))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, offset, self._update)
         self.DeclareStateOutputPort("obstacles", self._obs)
+        self.DeclareStateOutputPort("looked", self._looked)
 
     def _update(self, context, state) -> None:
+        wanted = not self._watch.HasValue(context) or bool(self._watch.Eval(context))
+        looked = wanted and self._look(context, state)
+        state.get_mutable_abstract_state(self._looked).set_value(looked)
+
+    def _look(self, context, state) -> bool:
+        """One look (see the class docstring); whether a frame was read."""
         x = self.get_input_port(1).Eval(context)
         if np.max(np.abs(x[6:])) > self._rest:
-            return
+            return False
         obs: ObstacleObservation = context.get_abstract_state(self._obs).get_value()
         X_WC = self._camera_pose(np.asarray(x[:6]))
         backed_off, near_pair, back = False, False, 0.0
@@ -241,12 +258,12 @@ class ObstacleDetector(LeafSystem):
                              and self._near_step - self._tol <= back < self._step)
             backed_off = backed_off or near_pair
             if not backed_off and np.linalg.norm(d) < 1e-3:
-                return  # the same pose: keep the older key image (and render no new one)
+                return False  # the same pose: keep the older key image (render no new one)
         image = np.array(self.get_input_port(0).Eval(context), copy=True)
         if self._confirm:
             image = self._confirmed(context, state, X_WC, image)
             if image is None:
-                return
+                return True
         new = replace(obs, key_image=image, key_pose=X_WC)
         if backed_off:
             corners, cam, world = detect_obstacles(
@@ -261,6 +278,7 @@ class ObstacleDetector(LeafSystem):
             if obs.first_near is None:
                 new = replace(new, first_near=obs.key_image, first_corners=corners)
         state.get_mutable_abstract_state(self._obs).set_value(new)
+        return True
 
     def _confirmed(self, context, state, X_WC: RigidTransform, image: np.ndarray
                    ) -> np.ndarray | None:
@@ -346,6 +364,9 @@ class NavigatorStatus:
 
 #: The approach direction: the tool axis of the horizontal approach, world +x.
 APPROACH_AXIS = np.array([1.0, 0.0, 0.0])
+#: The phases of :class:`RBFNavigator` whose images make the sensing pairs (the key image at
+#: the hold, the far image at the back-off): its ``camera_wanted`` output is True in them.
+LOOK_PHASES = frozenset({"low_hold", "low_back", "sense_hold", "sense_back"})
 
 
 class RBFNavigator(LeafSystem):
@@ -358,6 +379,7 @@ class RBFNavigator(LeafSystem):
         rx90.state ───→│ RBFNavigator │──→ gripper.position
         goal ─────────→│              │──→ status        (NavigatorStatus)
                        │              │──→ force_field   (ForceField as built so far)
+                       │              │──→ camera_wanted (bool: a sensing hold or back-off)
                        └──────────────┘
 
     ``goal`` (3) is the task input: the grasp goal, the tool centre point's position at the
@@ -374,7 +396,10 @@ class RBFNavigator(LeafSystem):
     mixture's trained box, no lower than ``floor_below_goal`` under the goal and no further
     along the approach axis than ``past_pre_goal`` beyond the pre-goal (when given). Obstacle
     points within ``goal_radius`` (horizontally) of the goal are the goal's own corners and
-    are not made repellers.
+    are not made repellers. ``camera_wanted`` is True in
+    the phases whose images make pairs (:data:`LOOK_PHASES`: the holds and back-offs of
+    the sensing moves and the low look), so that a detector watching it renders no frame
+    during the field steps, approach and grasp (where none would be used).
 
     **Pre-goal approach** (an engineering addition to §4.5, documented): a parallel-jaw hand
     can only close around the can if it arrives along its tool axis, centred on the can. The
@@ -525,6 +550,9 @@ class RBFNavigator(LeafSystem):
         self.DeclareAbstractOutputPort(
             "force_field", lambda: AbstractValue.Make(self._template.field.copy()),
             self._calc_field, {self.all_state_ticket()})
+        self.DeclareAbstractOutputPort(
+            "camera_wanted", lambda: AbstractValue.Make(True), self._calc_wanted,
+            {self.abstract_state_ticket(self._status)})
 
     def set_random_seed(self, context, seed: int) -> None:
         """Seed the sideways nudge after a local minimum, in ``context`` (this system's)."""
@@ -765,6 +793,10 @@ class RBFNavigator(LeafSystem):
     def _calc_gripper(self, context, output: BasicVector) -> None:
         s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
         output.SetFromVector([s.opening])
+
+    def _calc_wanted(self, context, output: AbstractValue) -> None:
+        s: NavigatorStatus = context.get_abstract_state(self._status).get_value()
+        output.set_value(s.phase in LOOK_PHASES)
 
     def _calc_field(self, context, output: AbstractValue) -> None:
         s: NavigatorStatus = context.get_abstract_state(self._status).get_value()

@@ -172,3 +172,29 @@ def test_the_predicted_pair_check_reads_the_learned_ik(knowledge):
     assert predicted_pair_check(knowledge)(hold, back)  # the middle of the workspace
     assert not predicted_pair_check(knowledge, lateral=0.0)(hold, back)
     assert not predicted_pair_check(knowledge)(hold, hold + [0.0, 0.01, 0.0])  # sideways
+
+
+def test_objects_are_held_until_the_robot_comes_near_them(scenario, knowledge):
+    """Placed objects stand locked (no contact solved) while the robot is further than the
+    wake distance from them; the arm brought in front of the goal releases the goal and
+    only what is that near; a released object is free again."""
+    loop = fridge.FridgeLoop(scenario, knowledge)
+    arrangement = fridge.scenario_arrangement(scenario)
+    placed = loop._reset(arrangement, 0)
+    assert len(placed) == 1 + len(arrangement.obstacles)
+    assert sorted(loop._held(placed)) == sorted(placed)  # the start is far from all
+    goal_model = next(m for m, (role, _) in placed.items() if role == "goal")
+    plant = loop._plant
+    pc = plant.GetMyMutableContextFromRoot(loop._simulator.get_mutable_context())
+    goal = scene.goal_position(scenario, arrangement)
+    in_front = goal - [loop.wake_distance - 0.02, 0.0, 0.0]  # the fingertips nearer still
+    plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"), ik.analytic_ik(in_front))
+    assert loop._release_near(placed)  # some stay held ...
+    held = loop._held(placed)
+    assert goal_model not in held  # ... but not the goal
+    far = [m for m, (_, p) in placed.items()
+           if np.hypot(p.x - in_front[0], p.y - in_front[1]) > loop.wake_distance + 0.12]
+    assert far and set(far) <= set(held)
+    z = loop._pose(goal_model).translation()[2]
+    loop._simulator.AdvanceTo(0.3)  # released: it settles on the shelf by itself
+    assert loop._pose(goal_model).translation()[2] != z

@@ -5,6 +5,8 @@ scripted images. Each stateful system is run twice from two fresh contexts and a
 context after ``SetDefaultContext``: the outputs must be identical (all state in the Context).
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
@@ -21,6 +23,7 @@ from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import ForceField, Navigator
 from kiel_drake.robot.tool_point import tcp_position
 from kiel_drake.systems.navigation import (
+    LOOK_PHASES,
     ObstacleDetector,
     ObstacleObservation,
     RBFInverseKinematics,
@@ -477,3 +480,90 @@ def test_low_look_is_pulled_up_where_the_predicted_pair_would_be_refused(ik):
     np.testing.assert_allclose(back, hold - [0.025, 0.0, 0.0])
     with pytest.raises(TypeError, match="pair_ok"):
         RBFNavigator(Navigator(ForceField(goal), step_length=0.01), tcp_position, pair_ok=1)
+
+
+class _CountingCamera(_ScriptedHandCamera):
+    """The scripted camera, counting how often its image is evaluated (a render each)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.renders = 0
+        frames = self._frames
+
+        def image(context, out):
+            self.renders += 1
+            out.set_value(frames[context.get_time() >= 0.5][0])
+
+        self.DeclareAbstractOutputPort(
+            "counted_image", lambda: AbstractValue.Make(np.zeros((1, 1), np.uint8)), image,
+            {self.time_ticket()})
+
+
+def test_an_unwatched_detector_reads_no_frame_and_keeps_its_key_image(rendered_hme,
+                                                                       fridge_images):
+    """watch False (no sensing move under way): no frame is evaluated (so none rendered),
+    no pair is made, ``looked`` is False; watched from t = 0.3 s on, it looks at the near
+    pose (once: the same pose is not looked at again) and at the far pose, and makes the
+    pair it makes unwatched."""
+    _, q_near, q_far, near, far = fridge_images
+
+    def observe(watch_from):
+        builder = DiagramBuilder()
+        camera = builder.AddSystem(_CountingCamera(near, far, q_near, q_far))
+        detector = builder.AddSystem(ObstacleDetector(rendered_hme, fcal.camera_pose))
+        builder.Connect(camera.GetOutputPort("counted_image"),
+                        detector.GetInputPort("grey_image"))
+        builder.Connect(camera.GetOutputPort("rx90.state"), detector.GetInputPort("rx90.state"))
+        looked = []
+        if watch_from is not None:
+            watch = builder.AddSystem(_WatchFrom(watch_from))
+            builder.Connect(watch.get_output_port(), detector.GetInputPort("watch"))
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        simulator.Initialize()
+        for t in np.arange(0.1, 1.01, 0.1):
+            simulator.AdvanceTo(t)
+            looked.append(bool(detector.GetOutputPort("looked").Eval(
+                detector.GetMyContextFromRoot(simulator.get_context()))))
+        obs = detector.GetOutputPort("obstacles").Eval(
+            detector.GetMyContextFromRoot(simulator.get_context()))
+        return obs, camera.renders, looked
+
+    never, renders, looked = observe(watch_from=10.0)
+    assert renders == 0 and not any(looked)
+    assert never.n_pairs == 0 and never.key_image is None
+    late, renders, looked = observe(watch_from=0.3)
+    always, all_renders, _ = observe(watch_from=None)
+    assert late.n_pairs == always.n_pairs == 1
+    assert np.array_equal(late.points, always.points)
+    # watched late: looked at 0.32 (near pose) and 0.52 (far pose); unwatched at 0.02 and 0.52
+    assert renders == all_renders == 2
+    assert looked == [False, False, False, True, False, True, False, False, False, False]
+
+
+class _WatchFrom(LeafSystem):
+    """True from ``t0`` on."""
+
+    def __init__(self, t0):
+        super().__init__()
+        self.DeclareAbstractOutputPort("watch", lambda: AbstractValue.Make(True),
+                                       lambda c, out: out.set_value(c.get_time() >= t0),
+                                       {self.time_ticket()})
+
+
+def test_the_navigator_wants_the_camera_only_in_its_sensing_holds_and_back_offs(ik):
+    goal = np.array([0.80, 0.0, 0.40])
+    diagram, navigator, arm, obs = _navigation_diagram(ik, goal, ObstacleObservation())
+    context = _start(diagram, arm, obs, np.array([0.60, 0.05, 0.40]))
+    sub = navigator.GetMyMutableContextFromRoot(context)
+    port = navigator.GetOutputPort("camera_wanted")
+    status = _status(navigator, context)
+    wanted = {}
+    for phase in ("start", "low_down", "low_hold", "low_back", "low_return", "sense_hold",
+                  "sense_back", "return", "navigate", "approach", "arrive", "grasp", "lift",
+                  "done", "stopped"):
+        # the status is the navigator's first abstract state
+        sub.get_mutable_abstract_state(0).set_value(dataclasses.replace(status, phase=phase))
+        wanted[phase] = bool(port.Eval(sub))
+    assert {p for p, w in wanted.items() if w} == set(LOOK_PHASES) == {
+        "low_hold", "low_back", "sense_hold", "sense_back"}
