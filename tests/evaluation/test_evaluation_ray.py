@@ -115,11 +115,14 @@ def ray_head():
         time.sleep(2.0)  # the raylet registers after the GCS port opens
         yield f"127.0.0.1:{port}"
     finally:
+        # `ray start --block` takes over 8 s to stop on SIGTERM: its process group is
+        # killed after 1 s (everything Ray started for this test is in it)
         os.killpg(head.pid, signal.SIGTERM)
         try:
-            head.wait(timeout=8)
+            head.wait(timeout=1)
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
+            head.wait(timeout=10)
         shutil.rmtree(temp, ignore_errors=True)
 
 
