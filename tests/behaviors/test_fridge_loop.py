@@ -181,19 +181,24 @@ def test_objects_are_held_until_the_robot_comes_near_them(scenario, knowledge):
     loop = fridge.FridgeLoop(scenario, knowledge)
     arrangement = fridge.scenario_arrangement(scenario)
     placed = loop._reset(arrangement, 0)
+    context = loop._simulator.get_mutable_context()
+    resting = loop._resting
     assert len(placed) == 1 + len(arrangement.obstacles)
-    assert sorted(loop._held(placed)) == sorted(placed)  # the start is far from all
+    assert resting.update(context, placed)  # the start is far from all ...
+    assert sorted(resting.held(context, placed)) == sorted(placed)  # ... all stay held
     goal_model = next(m for m, (role, _) in placed.items() if role == "goal")
     plant = loop._plant
-    pc = plant.GetMyMutableContextFromRoot(loop._simulator.get_mutable_context())
+    pc = plant.GetMyMutableContextFromRoot(context)
+    reach = resting.wake_distance(context, [])
+    assert reach == pytest.approx(0.03)  # the margin: nothing moves
     goal = scene.goal_position(scenario, arrangement)
-    in_front = goal - [loop.wake_distance - 0.02, 0.0, 0.0]  # the fingertips nearer still
+    in_front = goal - [0.01, 0.0, 0.0]  # the hand 1 cm before its grasp
     plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"), ik.analytic_ik(in_front))
-    assert loop._release_near(placed)  # some stay held ...
-    held = loop._held(placed)
+    assert resting.update(context, placed)  # some stay held ...
+    held = resting.held(context, placed)
     assert goal_model not in held  # ... but not the goal
     far = [m for m, (_, p) in placed.items()
-           if np.hypot(p.x - in_front[0], p.y - in_front[1]) > loop.wake_distance + 0.12]
+           if np.hypot(p.x - in_front[0], p.y - in_front[1]) > 0.15]
     assert far and set(far) <= set(held)
     z = loop._pose(goal_model).translation()[2]
     loop._simulator.AdvanceTo(0.3)  # released: it settles on the shelf by itself

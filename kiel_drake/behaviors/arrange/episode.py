@@ -14,7 +14,10 @@ only from the camera (the arm waits at its home pose, out of view, while the ima
 taken). The objects are free bodies of a fixed pool (every object of the scenario); a
 trial puts its scene's objects at their poses in the Context and leaves the others parked
 5 m below the table (out of view, touching nothing), so that trial after trial runs
-without rebuilding the diagram.
+without rebuilding the diagram. Every object is held still (locked) until the robot, or an
+object already released (the carried part), comes near it
+(:class:`~kiel_drake.robot.resting.RestingBodies`): the distractors far from the robot's
+path cost no contact at all.
 
 Ground truth (``body_poses``) is read only to measure the restored relation
 (:mod:`.measurement`).
@@ -45,6 +48,7 @@ from kiel_drake.behaviors.arrange.scene import RelationSpec, scene_object
 from kiel_drake.behaviors.arrange.snapshots import parked, supersampled_overhead
 from kiel_drake.planning.geometry import relative_pose
 from kiel_drake.planning.grasp import FingerPlates
+from kiel_drake.robot.resting import RestingBodies
 from kiel_drake.robot.scenario_edit import with_objects
 from kiel_drake.robot.station import build_station, station_plant
 from kiel_drake.systems.arrange import (
@@ -232,6 +236,10 @@ class ArrangeLoop:
         self._simulator = Simulator(self.diagram)
         self._plant = station_plant(self._station)
         self._bodies = {o.name: self._plant.GetBodyByName(o.name) for o in scenario.objects}
+        self._models = {name: self._plant.GetModelInstanceName(body.model_instance())
+                        for name, body in self._bodies.items()}
+        # objects at rest far from the robot are held (robot/resting.py)
+        self._resting = RestingBodies(self._station, self._plant, self._models.values())
 
     def _status(self, context) -> SequencerStatus:
         return self._sequencer.GetOutputPort("status").Eval(
@@ -261,16 +269,19 @@ class ArrangeLoop:
             # state) starts at a number of the seed's.
             self._faults.GetMyMutableContextFromRoot(context).get_mutable_abstract_state(
                 0).set_value(FaultState(frame=FAULT_FRAMES_PER_SEED * int(seed)))
+        # every object held still (the parked ones too) until something comes near it
+        self._resting.hold(context, self._models.values())
         self._simulator.Initialize()
 
         wall = time.perf_counter()
-        self._simulator.AdvanceTo(start_time + 0.5)
+        on_table = [self._models[name] for name, _ in placed]
+        self._resting.advance(self._simulator, on_table, start_time + 0.5)
         status = self._status(context)
         while (status.phase in ("settle", "execute", "verify")
                and context.get_time() < start_time + TIME_LIMIT):
-            self._simulator.AdvanceTo(context.get_time() + 1.0)
+            self._resting.advance(self._simulator, on_table, context.get_time() + 1.0)
             status = self._status(context)
-        self._simulator.AdvanceTo(context.get_time() + 0.3)
+        self._resting.advance(self._simulator, on_table, context.get_time() + 0.3)
         wall = time.perf_counter() - wall
         status = self._status(context)
         shots = self._recorder.get_output_port().Eval(

@@ -23,8 +23,8 @@ signed distances) is read only to measure.
 pool of free bodies per object kind (:mod:`.objects`). :meth:`FridgeLoop.run` resets the
 Context (``SetDefaultContext``, time 0), stands the arrangement's objects on the shelf and
 parks (locks) the unused ones, holds the placed ones still (locked) until the robot comes
-within a wake distance of them (:data:`WAKE_MARGIN`; a resting object far from the robot
-cannot move: its shelf contact costs 40 % of a physics step and changes nothing), sets the
+near them (:class:`~kiel_drake.robot.resting.RestingBodies`: a resting object far from the
+robot cannot move; its shelf contact costs 40 % of a physics step), sets the
 goal's mass, the arm's start joints, the task goal and the seeds, all in the Context, and
 runs: an episode is a function of (scenario, knowledge, arrangement, seed), whatever ran
 before it.
@@ -43,7 +43,6 @@ from pydrake.systems.primitives import ConstantVectorSource
 from kiel_drake.behaviors.fridge import calibration, ik, objects, scene
 from kiel_drake.behaviors.fridge.knowledge import FridgeKnowledge
 from kiel_drake.behaviors.fridge.measurement import (
-    ROBOT_MODELS,
     ClearanceMonitor,
     FridgeResult,
     ObjectPose,
@@ -53,6 +52,7 @@ from kiel_drake.behaviors.fridge.measurement import (
 from kiel_drake.behaviors.fridge.scene import Arrangement
 from kiel_drake.behaviors.fridge.schema import FridgeScenario
 from kiel_drake.planning.force_field import ForceField, Navigator
+from kiel_drake.robot.resting import RestingBodies
 from kiel_drake.robot.station import build_station, station_plant
 from kiel_drake.robot.tool_point import tcp_position
 from kiel_drake.systems.camera import FAULT_FRAMES_PER_SEED, CameraFaults, FaultState
@@ -68,13 +68,6 @@ __all__ = ["FridgeLoop", "run_episode", "CHUNK"]
 
 #: The loop is advanced in chunks of this many simulated seconds between checks (s).
 CHUNK = 0.5
-#: Objects standing on the shelf are held still (their joints locked, so no contact of
-#: theirs is solved) while every part of the robot is further from them than the wake
-#: distance: ``WAKE_MARGIN`` plus ``WAKE_STEPS`` of the navigator's largest step (field,
-#: approach, lift: the hand is commanded at most one step a 0.1 s period); the first approach
-#: within it releases them for the rest of the episode. Checked every ``WAKE_CHECK`` s of
-#: simulated time (one navigator period).
-WAKE_MARGIN, WAKE_STEPS, WAKE_CHECK = 0.03, 3.0, 0.1
 #: Field steps go no lower than this below the goal's height (the goal stands on a support),
 #: and no further in than this past the pre-goal (the straight approach does the rest), m.
 FLOOR_BELOW_GOAL, PAST_PRE_GOAL = 0.005, 0.01
@@ -189,15 +182,8 @@ class FridgeLoop:
         self.diagram.set_name("fridge")
         self._simulator = Simulator(self.diagram)
         self._pool = objects.pool_models(scenario)
-        self.wake_distance = WAKE_MARGIN + WAKE_STEPS * max(
-            nav.step_length, nav.approach_step, nav.lift_step)
-        robot = [self._plant.GetModelInstanceByName(m) for m in ROBOT_MODELS]
-        self._robot_geometry = {g for m in robot for b in self._plant.GetBodyIndices(m)
-                                for g in self._plant.GetCollisionGeometriesForBody(
-                                    self._plant.get_body(b))}
-        self._geometry_model = {g: model for _, model in self._pool
-                                for g in self._plant.GetCollisionGeometriesForBody(
-                                    self._body(model))}
+        # objects at rest far from the robot are held (robot/resting.py)
+        self._resting = RestingBodies(station, self._plant, [m for _, m in self._pool])
         #: Wall time of building the loop (s), for the per-trial overhead comparison.
         self.build_time = time.perf_counter() - t0
 
@@ -239,8 +225,6 @@ class FridgeLoop:
             plant.SetFreeBodyPose(pc, body, RigidTransform(RollPitchYaw(0, 0, yaw), translation))
             if role == "goal":
                 body.SetMass(pc, float(self.scenario.goal.mass))
-            for joint in self._joints(model):  # held until the robot comes near
-                joint.Lock(pc)
         plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"),
                            ik.analytic_ik(np.asarray(arrangement.start, dtype=float)))
         if not self._from_camera:  # the report's known goal (ground truth as the task input)
@@ -254,38 +238,8 @@ class FridgeLoop:
         self._navigator.set_random_seed(self._sub(self._navigator), int(seed))
         self._simulator.Initialize()
         placed = {model: where for model, where in placed.items() if where is not None}
-        self._release_near(placed)
+        self._resting.hold(context, placed)  # until the robot comes near
         return placed
-
-    def _joints(self, model: str):
-        plant = self._plant
-        return [plant.get_joint(j) for j in plant.GetJointIndices(
-            plant.GetModelInstanceByName(model))]
-
-    def _held(self, placed: dict) -> list[str]:
-        pc = self._sub(self._plant)
-        return [m for m in placed if any(j.is_locked(pc) for j in self._joints(m))]
-
-    def _release_near(self, placed: dict) -> bool:
-        """Release the held objects that some part of the robot is within the wake
-        distance of (simulation bookkeeping: never an input of the loop);
-        whether any stays held."""
-        held = self._held(placed)
-        if not held:
-            return False
-        query = self._station.GetOutputPort("query_object").Eval(self._sub(self._station))
-        near = set()
-        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.wake_distance):
-            a, b = pair.id_A, pair.id_B
-            if a in self._robot_geometry and b in self._geometry_model:
-                near.add(self._geometry_model[b])
-            elif b in self._robot_geometry and a in self._geometry_model:
-                near.add(self._geometry_model[a])
-        pc = self._sub(self._plant)
-        for model in near.intersection(held):
-            for joint in self._joints(model):
-                joint.Unlock(pc)
-        return len(set(held) - near) > 0
 
     def _pose(self, model: str) -> RigidTransform:
         return self._plant.EvalBodyPoseInWorld(self._sub(self._plant), self._body(model))
@@ -307,15 +261,11 @@ class FridgeLoop:
         status_port = self._navigator.GetOutputPort("status")
         nav_context = self._sub(self._navigator)
         tcp_at_arrival, t = None, 0.0
-        holding = self._release_near(placed)
         while t < nav.max_time - 1e-9:
             if nav.max_wall > 0 and time.perf_counter() - t_wall > nav.max_wall:
                 break
-            end = min(t + CHUNK, nav.max_time)
-            while t < end - 1e-9:  # in WAKE_CHECK steps while an object is held
-                t = min(t + WAKE_CHECK, end) if holding else end
-                self._simulator.AdvanceTo(t)
-                holding = holding and self._release_near(placed)
+            t = min(t + CHUNK, nav.max_time)
+            self._resting.advance(self._simulator, placed, t)  # holding what rests
             status = status_port.Eval(nav_context)
             if status.phase in ("grasp", "lift", "done") and tcp_at_arrival is None:
                 tcp_at_arrival = self._arm_tcp()  # measured: forward kinematics of q

@@ -33,6 +33,7 @@ from kiel_drake.planning.geometry import placed_outline, rotate, wrap_angle
 from kiel_drake.planning.grasp import plan_parallel_grasp
 from kiel_drake.robot.kinematics import UnreachablePoseError
 from kiel_drake.robot.motion import MotionPlan, plan_pick_and_place, yaw_of
+from kiel_drake.robot.resting import RestingBodies
 from kiel_drake.robot.station import build_station, station_plant
 from kiel_drake.systems.camera import GreyCamera
 
@@ -120,6 +121,9 @@ class PickPlaceLoop:
         self._simulator = Simulator(self.diagram)
         self._plant = station_plant(self._station)
         self._block = self._plant.GetBodyByName(BLOCK_NAME)
+        # the block held still while the gripper is far from it (robot/resting.py)
+        self._block_model = [self._plant.GetModelInstanceName(self._block.model_instance())]
+        self._resting = RestingBodies(self._station, self._plant, self._block_model)
 
     def plan(self, pick: Pose2, place: Pose2) -> MotionPlan:
         """The plan for ``pick`` → ``place``; ``UnreachablePoseError`` names the bad pose."""
@@ -150,12 +154,13 @@ class PickPlaceLoop:
         self._plant.SetFreeBodyPose(
             self._plant.GetMyMutableContextFromRoot(context), self._block,
             RigidTransform(RollPitchYaw(0, 0, pick[2]), [pick[0], pick[1], table]))
+        self._resting.hold(context, self._block_model)
         self._simulator.Initialize()
 
         wall_start = time.perf_counter()
-        self._simulator.AdvanceTo(plan.marks["lifted"])
+        self._resting.advance(self._simulator, self._block_model, plan.marks["lifted"])
         lifted = bool(self._block_pose(context).translation()[2] > table + 0.05)
-        self._simulator.AdvanceTo(plan.duration)
+        self._resting.advance(self._simulator, self._block_model, plan.duration)
         wall = time.perf_counter() - wall_start
 
         # ---- measuring only: the block's ground-truth pose.
