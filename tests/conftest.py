@@ -19,3 +19,30 @@ def small_table_scenario():
         camera.focal.x *= scale
         camera.focal.y *= scale
     return scenario
+
+
+#: The slowest test modules (seconds of a run, most first), measured with --durations=0.
+#: They are collected first, each kept whole (its module fixtures are set up once), so that
+#: pytest-xdist hands them out first and the short tests fill in behind them: no long test
+#: starts last while the other worker idles.
+SLOW_FIRST = (
+    "tests/test_notebooks.py",
+    "tests/evaluation/test_evaluation_ray.py",
+    "tests/behaviors/test_arrange.py",
+    "tests/behaviors/test_fridge_loop.py",
+    "tests/test_browser.py",
+    "tests/behaviors/test_spanner.py",
+    "tests/behaviors/test_arrange_example.py",
+    "tests/test_recognition_cli.py",
+    "tests/behaviors/test_pick_place.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {path: k for k, path in enumerate(SLOW_FIRST)}
+
+    def key(item):
+        path = item.nodeid.split("::", 1)[0]
+        return rank.get(path, len(SLOW_FIRST))
+
+    items.sort(key=key)  # stable: every module's own order is kept
