@@ -12,10 +12,16 @@ little. Compiled here:
   :func:`turn_parts`, :func:`rolled_boundaries`, :func:`pruned_vertices`,
   :func:`line_sums`, :func:`polished_polygons`;
 - the sub-pixel refinement (``contours._refine``) around ``cv2.remap``, which still does
-  the sampling: :func:`refine_maps`, :func:`refine_crossings`;
+  the sampling: :func:`refine_maps` (:func:`refine_maps_at` with ``cv2.Sobel``'s
+  gradient computed at the contour pixels only, :func:`sobel_at`), :func:`refine_crossings`;
 - the order statistics of the segmentation: :func:`deviation_tails`
-  (``contours._auto_bright``), :func:`ring_medians` (``contours._object_level``),
-  :func:`table_spread` (the table's median and MAD in ``contours.extract_objects``).
+  (``contours._auto_bright``), :func:`ring_medians` (``contours._object_level``; with
+  its erosion and dilations: :func:`object_medians`, :func:`ring_masks`),
+  :func:`table_spread` (the table's median and MAD in ``contours.extract_objects``);
+- the full-frame elementwise steps of ``contours.extract_objects``, one pass each:
+  :func:`grey_range` (range and float32 copy of the image), :func:`flattened` (the
+  flattened image, its positive part and that as uint8), :func:`above_count` (the
+  threshold masks).
 
 The kernels give the numpy versions' results bit for bit, with one exception:
 ``numpy.arctan2`` (which numpy computes with its own SIMD code) is not called here; the
@@ -46,6 +52,8 @@ __all__ = [
     "turn_parts", "rolled_boundaries", "indices_of", "deviations", "pruned_vertices",
     "line_sums", "polished_polygons", "refine_maps", "refine_crossings",
     "deviation_tails", "ring_medians", "table_spread", "select", "order_stats",
+    "grey_range", "flattened", "above_count", "ring_masks", "object_medians", "sobel_at",
+    "refine_maps_at",
 ]
 
 
@@ -59,6 +67,146 @@ def _jit(fn):
         return numba.njit(cache=True, nogil=True)(fn)
     except RuntimeError:  # numba found no writable cache directory
         return numba.njit(cache=False, nogil=True)(fn)
+
+
+# --------------------------------------------------------------------------- segmentation
+
+
+@_jit
+def grey_range(img, out):
+    """The minimum and maximum of the uint8 image ``img``, and ``out[:] = img`` as float32
+    (``img.min()``, ``img.max()`` and ``img.astype(np.float32)`` in one pass)."""
+    h, w = img.shape
+    lo = 255
+    hi = 0
+    for i in range(h):
+        for j in range(w):
+            v = img[i, j]
+            out[i, j] = np.float32(v)
+            if v < lo:
+                lo = v
+            if v > hi:
+                hi = v
+    return int(lo), int(hi)
+
+
+@_jit
+def flattened(blur, bg, bright, flat, pos, f8):
+    """The flattened image ``flat = blur - bg`` (``bg - blur`` when not ``bright``), its
+    positive part ``pos = np.maximum(flat, 0)`` and ``f8 = np.minimum(pos, 255)`` as uint8
+    (truncated, as ``astype``), in one pass, float32 as numpy computes them (for finite
+    inputs). ``flat`` and ``pos`` may be ``blur`` itself (every pixel is read before it
+    is written)."""
+    h, w = blur.shape
+    zero = np.float32(0.0)
+    top = np.float32(255.0)
+    for i in range(h):
+        for j in range(w):
+            a = blur[i, j]
+            b = bg[i, j]
+            d = a - b if bright else b - a
+            flat[i, j] = d
+            p = d if d > zero else zero  # np.maximum(-0.0, 0.0) is +0.0
+            pos[i, j] = p
+            f8[i, j] = np.uint8(p if p < top else top)
+
+
+@_jit
+def above_count(flat, thr, out):
+    """``out[:] = flat > thr`` with ``thr`` rounded to float32 (as numpy compares a float32
+    array with a Python float), and the number of pixels above."""
+    h, w = flat.shape
+    t = np.float32(thr)
+    n = 0
+    for i in range(h):
+        for j in range(w):
+            a = flat[i, j] > t
+            out[i, j] = a
+            n += a
+    return n
+
+
+@_jit
+def _ring_rows(mask):
+    """For :func:`ring_masks`: the row passes, 3 rows of 0 above and below: the 5-wide
+    dilation of the complement of the mask (its erosion, complemented, with the outside
+    set) and the 7- and 3-wide dilations of the mask (the outside unset)."""
+    h, w = mask.shape
+    p = np.zeros((h + 6, w + 6), np.uint8)  # the mask, 0 outside
+    q = np.zeros((h + 6, w + 6), np.uint8)  # its complement, 0 outside
+    for i in range(h):
+        for j in range(w):
+            m = np.uint8(mask[i, j] != 0)
+            p[i + 3, j + 3] = m
+            q[i + 3, j + 3] = 1 - m
+    r5 = np.zeros((h + 6, w), np.uint8)
+    r7 = np.zeros((h + 6, w), np.uint8)
+    r3 = np.zeros((h + 6, w), np.uint8)
+    for i in range(h):
+        sp = p[i + 3]
+        sq = q[i + 3]
+        d5 = r5[i + 3]
+        d7 = r7[i + 3]
+        d3 = r3[i + 3]
+        for j in range(w):  # the window of j is j + 3 - r .. j + 3 + r in the padded row
+            d5[j] = sq[j + 1] | sq[j + 2] | sq[j + 3] | sq[j + 4] | sq[j + 5]
+            d3[j] = sp[j + 2] | sp[j + 3] | sp[j + 4]
+            d7[j] = sp[j] | sp[j + 1] | sp[j + 2] | sp[j + 3] | sp[j + 4] | sp[j + 5] | sp[j + 6]
+    return r5, r7, r3
+
+
+@_jit
+def _ring_row(r5, r7, r3, i, fin, fout):
+    """Row ``i`` of the column passes: ``fin`` the 5 × 5 erosion of the mask, ``fout``
+    its 7 × 7 dilation less its 3 × 3 dilation (0/1)."""
+    for j in range(fin.shape[0]):
+        e = r5[i + 1, j] | r5[i + 2, j] | r5[i + 3, j] | r5[i + 4, j] | r5[i + 5, j]
+        d7 = (r7[i, j] | r7[i + 1, j] | r7[i + 2, j] | r7[i + 3, j] | r7[i + 4, j]
+              | r7[i + 5, j] | r7[i + 6, j])
+        d3 = r3[i + 2, j] | r3[i + 3, j] | r3[i + 4, j]
+        fin[j] = 1 - e
+        fout[j] = d7 & (1 - d3)
+
+
+@_jit
+def ring_masks(mask):
+    """``cv2.erode(mask, 5 × 5)`` and ``cv2.dilate(mask, 7 × 7) - cv2.dilate(mask, 3 × 3)``
+    of a binary (0/1) uint8 mask, with cv2's default borders (pixels outside the mask
+    count as set for the erosion, as unset for the dilations): separable, rows then
+    columns, on zero-padded copies."""
+    h, w = mask.shape
+    r5, r7, r3 = _ring_rows(mask)
+    inner = np.empty((h, w), np.uint8)
+    ring = np.empty((h, w), np.uint8)
+    for i in range(h):
+        _ring_row(r5, r7, r3, i, inner[i], ring[i])
+    return inner, ring
+
+
+@_jit
+def object_medians(roi, mask):
+    """:func:`ring_medians` of ``roi`` with the rings of the filled contour ``mask``
+    (:func:`ring_masks`, row by row, not stored): ``contours._object_level``'s medians
+    after ``cv2.drawContours``."""
+    h, w = mask.shape
+    r5, r7, r3 = _ring_rows(mask)
+    vin = np.empty(h * w, np.float32)
+    vout = np.empty(h * w, np.float32)
+    fin = np.empty(w, np.uint8)
+    fout = np.empty(w, np.uint8)
+    ni = 0
+    no = 0
+    for i in range(h):
+        _ring_row(r5, r7, r3, i, fin, fout)
+        for j in range(w):  # without branches: write, count when in the set
+            v = roi[i, j]
+            vin[ni] = v
+            ni += fin[j]
+            vout[no] = v
+            no += fout[j]
+    if ni == 0 or no == 0:
+        return np.nan, np.nan
+    return _median(vin[:ni]), _median(vout[:no])
 
 
 # --------------------------------------------------------------------------- selection
@@ -272,10 +420,8 @@ def table_spread(flat, above):
 
 
 @_jit
-def refine_maps(points, gx, gy, steps32):
-    """The first half of ``contours._refine``: the unit gradient ``n`` (0 where the
-    gradient is below 1e-6) at the contour pixels ``points`` and the float32 sample maps
-    ``steps32 · n + (u, v)`` for ``cv2.remap``. Returns ``n``, ``ok``, ``mx``, ``my``."""
+def _maps(points, g, steps32):
+    """:func:`refine_maps` from the gradient ``g`` (float32, one row per point)."""
     npt = points.shape[0]
     ns = steps32.shape[0]
     nrm = np.zeros((npt, 2))
@@ -285,8 +431,8 @@ def refine_maps(points, gx, gy, steps32):
     for p in range(npt):
         u = points[p, 0]
         v = points[p, 1]
-        g0 = np.float64(gx[v, u])
-        g1 = np.float64(gy[v, u])
+        g0 = np.float64(g[p, 0])
+        g1 = np.float64(g[p, 1])
         norm = math.hypot(g0, g1)
         if norm > 1e-6:
             ok[p] = True
@@ -300,6 +446,66 @@ def refine_maps(points, gx, gy, steps32):
             mx[p, s] = steps32[s] * n0 + u32
             my[p, s] = steps32[s] * n1 + v32
     return nrm, ok, mx, my
+
+
+@_jit
+def refine_maps(points, gx, gy, steps32):
+    """The first half of ``contours._refine``: the unit gradient ``n`` (0 where the
+    gradient is below 1e-6) at the contour pixels ``points`` and the float32 sample maps
+    ``steps32 · n + (u, v)`` for ``cv2.remap``. Returns ``n``, ``ok``, ``mx``, ``my``."""
+    npt = points.shape[0]
+    g = np.empty((npt, 2), np.float32)
+    for p in range(npt):
+        g[p, 0] = gx[points[p, 1], points[p, 0]]
+        g[p, 1] = gy[points[p, 1], points[p, 0]]
+    return _maps(points, g, steps32)
+
+
+@_jit
+def _reflect101(i, n):
+    """``cv2.BORDER_REFLECT_101`` of the index ``i`` (at most one step outside ``0..n-1``)."""
+    if i < 0:
+        return min(-i, n - 1)
+    if i >= n:
+        return max(2 * n - 2 - i, 0)
+    return i
+
+
+@_jit
+def sobel_at(img, points):
+    """``cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)`` and ``(…, 0, 1, …)`` of the float32
+    image at the pixels ``points`` (``(u, v)`` rows) only, as an ``(n, 2)`` float32 array,
+    bit for bit: cv2's separable filter, the row pass first (``[-1, 0, 1]`` resp.
+    ``[1, 2, 1]`` as ``(left + right) + 2·centre``), then the column pass the same way;
+    the border ``BORDER_REFLECT_101``. (That is the order of cv2's vectorised code, which
+    it runs for images at least 17 px wide; its scalar code, for narrower images, adds
+    ``(left + 2·centre) + right``.)"""
+    h, w = img.shape
+    npt = points.shape[0]
+    g = np.empty((npt, 2), np.float32)
+    two = np.float32(2.0)
+    for p in range(npt):
+        u = points[p, 0]
+        v = points[p, 1]
+        um = _reflect101(u - 1, w)
+        up = _reflect101(u + 1, w)
+        vm = _reflect101(v - 1, h)
+        vp = _reflect101(v + 1, h)
+        a = img[vm, up] - img[vm, um]
+        b = img[v, up] - img[v, um]
+        c = img[vp, up] - img[vp, um]
+        g[p, 0] = (a + c) + two * b
+        t = (img[vm, um] + img[vm, up]) + two * img[vm, u]
+        d = (img[vp, um] + img[vp, up]) + two * img[vp, u]
+        g[p, 1] = d - t
+    return g
+
+
+@_jit
+def refine_maps_at(points, img, steps32):
+    """:func:`refine_maps` with the gradient of :func:`sobel_at`, computed at the points
+    only, not over the whole image."""
+    return _maps(points, sobel_at(img, points), steps32)
 
 
 @_jit

@@ -94,6 +94,10 @@ _REMAP_ROWS = 30000  # cv2.remap needs maps of fewer than 32767 rows
 _STEPS = np.arange(-3.0, 3.0001, 0.25)  # samples along the gradient (px) in _refine
 _STEPS32 = _STEPS.astype(np.float32)
 _SIN_10 = float(np.sin(np.radians(10.0)))
+# images at least this wide: the kernels compute cv2.Sobel's gradient at the contour pixels
+# only (cv2's vectorised code; below 17 px it takes its scalar code, which sums in another
+# order: a margin)
+_SOBEL_AT_MIN_WIDTH = 64
 _BOX3, _BOX5, _BOX7 = (np.ones((k, k), np.uint8) for k in (3, 5, 7))
 # the intervals between the samples, nearest to the contour pixel first (stable: on a tie
 # the one further out comes first)
@@ -384,14 +388,18 @@ def _refine_compiled(
     kern: ModuleType,
     points: np.ndarray,
     flat: np.ndarray,
-    gx: np.ndarray,
-    gy: np.ndarray,
     level: np.ndarray,
     contrast: np.ndarray,
 ) -> np.ndarray:
-    """:func:`_refine` with the kernels (``level`` and ``contrast`` one per point); the
-    sampling is still ``cv2.remap``'s."""
-    n, ok, mx, my = kern.refine_maps(points, gx, gy, _STEPS32)
+    """:func:`_refine` with the kernels (``level`` and ``contrast`` one per point), with
+    the gradient ``cv2.Sobel`` gives computed at the points only; the sampling is still
+    ``cv2.remap``'s."""
+    if flat.shape[1] >= _SOBEL_AT_MIN_WIDTH:
+        n, ok, mx, my = kern.refine_maps_at(points, flat, _STEPS32)
+    else:  # cv2 filters narrow images in its scalar code, which sums in another order
+        gx = cv2.Sobel(flat, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(flat, cv2.CV_32F, 0, 1, ksize=3)
+        n, ok, mx, my = kern.refine_maps(points, gx, gy, _STEPS32)
     chunks = [
         cv2.remap(flat, mx[r:r + _REMAP_ROWS], my[r:r + _REMAP_ROWS], cv2.INTER_LINEAR,
                   borderMode=cv2.BORDER_REPLICATE)
@@ -903,31 +911,49 @@ def extract_objects(
         size = max(h, w) // 2
     else:
         size = int(_check_number(background_size, "background_size", 0.0))
-    if int(img.max()) - int(img.min()) < min_contrast:
-        return []
+    kern = _compiled()
+    if kern is not None:  # the range and the float32 image in one pass
+        gray = np.empty(img.shape, np.float32)
+        lo, hi = kern.grey_range(img, gray)
+        if hi - lo < min_contrast:
+            return []
+    else:
+        if int(img.max()) - int(img.min()) < min_contrast:
+            return []
+        gray = img.astype(np.float32)
 
     # (full-size temporaries are reused: fresh ones cost page faults, more than the
     # arithmetic on them)
-    gray = img.astype(np.float32)
     blur = cv2.GaussianBlur(gray, (0, 0), blur_sigma) if blur_sigma > 0 else gray
     bg = _background(blur, size)
-    kern = _compiled()
     if polarity != "auto":
         bright = polarity == "bright"
     elif kern is not None and isinstance(bg, np.ndarray):
         bright = _auto_bright_compiled(kern, blur, bg)
     else:
         bright = _auto_bright(blur, bg)
-    flat = np.subtract(blur, bg, out=gray) if bright else np.subtract(bg, blur, out=gray)
-    # the positive part (the opposite polarity is no evidence of objects), its sum, and
-    # it clipped to 0..255 for Otsu's threshold
-    pos = np.maximum(flat, 0.0, out=None if blur is gray else blur)
-    pos_sum = cv2.sumElems(pos)[0]
-    f8 = np.minimum(pos, 255.0, out=pos).astype(np.uint8)
+    # the flattened image, its positive part (the opposite polarity is no evidence of
+    # objects) and its sum, and that clipped to 0..255 for Otsu's threshold
+    if kern is not None and isinstance(bg, np.ndarray):
+        flat = gray
+        pos = np.empty(img.shape, np.float32) if blur is gray else blur
+        f8 = np.empty(img.shape, np.uint8)
+        kern.flattened(blur, bg, bright, flat, pos, f8)
+        pos_sum = cv2.sumElems(pos)[0]
+    else:
+        flat = np.subtract(blur, bg, out=gray) if bright else np.subtract(bg, blur, out=gray)
+        pos = np.maximum(flat, 0.0, out=None if blur is gray else blur)
+        pos_sum = cv2.sumElems(pos)[0]
+        f8 = np.minimum(pos, 255.0, out=pos).astype(np.uint8)
     thr, _ = cv2.threshold(f8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    above = flat > thr
-    above8 = above.view(np.uint8)
-    n_above = cv2.countNonZero(above8)
+    if kern is not None:
+        above = np.empty(img.shape, np.bool_)
+        n_above = kern.above_count(flat, thr, above)
+        above8 = above.view(np.uint8)
+    else:
+        above = flat > thr
+        above8 = above.view(np.uint8)
+        n_above = cv2.countNonZero(above8)
     if n_above == 0 or n_above == above.size:
         return []
     mean_above = cv2.mean(flat, above8)[0]  # there flat > thr >= 0: the positive part
@@ -946,10 +972,14 @@ def extract_objects(
         med = _median(table)
         mad = 1.4826 * _median(np.abs(table - med))
     thr = min(float(thr), med + max(6.0 * mad, 0.5 * min_contrast))
-    mask = np.greater(flat, thr, out=above).view(np.uint8)
+    if kern is not None:
+        kern.above_count(flat, thr, above)
+        mask = above8
+    else:
+        mask = np.greater(flat, thr, out=above).view(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _BOX3)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if refine:
+    if refine and kern is None:  # (the kernels take the gradient at the contour only)
         gx = cv2.Sobel(flat, cv2.CV_32F, 1, 0, dst=pos, ksize=3)
         gy = cv2.Sobel(flat, cv2.CV_32F, 0, 1, ksize=3)
 
@@ -969,15 +999,13 @@ def extract_objects(
         # all contours in one pass (each with its own level and contrast)
         raws = [k[1] for k in kept]
         sizes = [r.shape[0] for r in raws]
-        args = (
-            np.concatenate(raws),
-            flat,
-            gx,
-            gy,
-            np.repeat([k[2] for k in kept], sizes),
-            np.repeat([k[3] for k in kept], sizes),
-        )
-        refined = _refine(*args) if kern is None else _refine_compiled(kern, *args)
+        points = np.concatenate(raws)
+        levels = np.repeat([k[2] for k in kept], sizes)
+        contrasts = np.repeat([k[3] for k in kept], sizes)
+        if kern is None:
+            refined = _refine(points, flat, gx, gy, levels, contrasts)
+        else:
+            refined = _refine_compiled(kern, points, flat, levels, contrasts)
         boundaries = np.split(refined, np.cumsum(sizes)[:-1])
     else:
         boundaries = [k[1].astype(np.float64) for k in kept]
@@ -1032,7 +1060,7 @@ def _object_level(
     kern: ModuleType | None = None,
 ) -> tuple[float, float]:
     """Half way between the median flattened level inside the object and just outside it,
-    and the difference of the two (the medians by ``kern.ring_medians`` when given)."""
+    and the difference of the two (the rings and medians by ``kern.object_medians`` when given)."""
     h, w = flat.shape
     x, y, bw, bh = cv2.boundingRect(c)
     m = 5
@@ -1041,12 +1069,12 @@ def _object_level(
     roi = flat[y0:y1, x0:x1]
     mask = np.zeros(roi.shape, np.uint8)
     cv2.drawContours(mask, [c], -1, 1, thickness=-1, offset=(-x0, -y0))
-    inner = cv2.erode(mask, _BOX5)
-    if kern is not None:  # the kernel takes the medians
-        hi, lo = kern.ring_medians(roi, inner, cv2.dilate(mask, _BOX7), cv2.dilate(mask, _BOX3))
+    if kern is not None:  # the kernel does the erosion, the dilations and the medians
+        hi, lo = kern.object_medians(roi, mask)
         if math.isnan(hi):
             return default, default_contrast
         return 0.5 * (hi + lo), hi - lo
+    inner = cv2.erode(mask, _BOX5)
     outer = cv2.dilate(mask, _BOX7) - cv2.dilate(mask, _BOX3)
     vin = roi[inner > 0]
     vout = roi[outer > 0]

@@ -125,6 +125,82 @@ def test_ring_medians(stages):
                                    cv2.dilate(one, C._BOX3))[0])
 
 
+def test_grey_range_flattened_above_count(stages):
+    rng = np.random.default_rng(4)
+    for img in (scene(0), rng.integers(3, 200, (7, 5)).astype(np.uint8),
+                np.array([[9, 0, 255], [3, 4, 5], [6, 7, 8]], np.uint8),
+                np.full((3, 3), 7, np.uint8)):
+        out = np.empty(img.shape, np.float32)
+        assert K.grey_range(img, out) == (int(img.min()), int(img.max()))
+        np.testing.assert_array_equal(out, img.astype(np.float32))
+    for blur, bg, *_ in stages:
+        blur, bg = blur.copy(), bg.copy()
+        blur[0, :4] = bg[0, :4]  # zero differences (numpy's maximum gives +0.0)
+        blur[1, :4] = bg[1, :4] + 300.0  # above 255
+        blur[2, 0], bg[2, 0], blur[2, 1], bg[2, 1] = -0.0, 0.0, 0.0, -0.0  # d = -0.0
+        for bright in (True, False):
+            ref = blur - bg if bright else bg - blur
+            pos = np.maximum(ref, 0.0)
+            f8ref = np.minimum(pos, 255.0).astype(np.uint8)
+            flat, p, f8 = (np.empty_like(blur), np.empty_like(blur),
+                           np.empty(blur.shape, np.uint8))
+            K.flattened(blur, bg, bright, flat, p, f8)
+            assert flat.tobytes() == ref.tobytes()
+            assert p.tobytes() == pos.tobytes()
+            np.testing.assert_array_equal(f8, f8ref)
+            b2 = blur.copy()  # in place, as extract_objects calls it
+            K.flattened(b2, bg, bright, b2, p, f8)
+            assert b2.tobytes() == ref.tobytes()
+        flat = blur - bg
+        vals = np.unique(flat[::17, ::13])
+        # (Python floats, as extract_objects passes: numpy compares them in float32)
+        for thr in (30.0, float(vals[len(vals) // 2]), float(np.nextafter(float(vals[5]), -np.inf)),
+                    float(vals[0]) - 1.0):
+            out = np.empty(flat.shape, bool)
+            n = K.above_count(flat, thr, out)
+            np.testing.assert_array_equal(out, flat > thr)
+            assert n == np.count_nonzero(flat > thr)
+
+
+def test_ring_masks_equal_cv2_morphology():
+    rng = np.random.default_rng(5)
+    masks = [np.ones((4, 6), np.uint8), np.zeros((5, 5), np.uint8)]
+    for shape in ((9, 9), (12, 30), (40, 23), (1, 8), (8, 1)):
+        for p in (0.05, 0.5, 0.95):
+            masks.append((rng.random(shape) < p).astype(np.uint8))
+    blob = np.zeros((40, 50), np.uint8)
+    cv2.circle(blob, (0, 20), 15, 1, -1)  # touching the border
+    masks.append(blob)
+    for m in masks:
+        inner, ring = K.ring_masks(m)
+        np.testing.assert_array_equal(inner, cv2.erode(m, C._BOX5))
+        np.testing.assert_array_equal(ring, cv2.dilate(m, C._BOX7) - cv2.dilate(m, C._BOX3))
+        roi = rng.normal(0, 10, m.shape).astype(np.float32)
+        got = K.object_medians(roi, m)
+        ref = K.ring_medians(roi, cv2.erode(m, C._BOX5), cv2.dilate(m, C._BOX7),
+                             cv2.dilate(m, C._BOX3))
+        assert got == ref or (np.isnan(got[0]) and np.isnan(ref[0]))
+
+
+def test_sobel_at_equals_cv2_sobel(stages):
+    rng = np.random.default_rng(6)
+    imgs = [s[2] for s in stages]
+    imgs += [rng.uniform(-1000, 1000, shape).astype(np.float32)
+             for shape in ((3, C._SOBEL_AT_MIN_WIDTH), (8, 65), (61, 77), (300, 257))]
+    for img in imgs:
+        h, w = img.shape
+        v, u = np.mgrid[:h, :w]
+        pts = np.column_stack((u.ravel(), v.ravel())).astype(np.int32)
+        g = K.sobel_at(img, pts)
+        gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+        assert g[:, 0].tobytes() == gx.ravel().tobytes()
+        assert g[:, 1].tobytes() == gy.ravel().tobytes()
+        for a, b in zip(K.refine_maps_at(pts, img, C._STEPS32),
+                        K.refine_maps(pts, gx, gy, C._STEPS32), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_refine_kernels(stages):
     rng = np.random.default_rng(2)
     for _, _, flat, thr, cs, gx, gy in stages:
@@ -132,7 +208,7 @@ def test_refine_kernels(stages):
         level = rng.uniform(0.5 * thr, 1.5 * thr, pts.shape[0])
         contrast = rng.uniform(0, 60, pts.shape[0])
         old = C._refine(pts, flat, gx, gy, level, contrast)
-        new = C._refine_compiled(K, pts, flat, gx, gy, level, contrast)
+        new = C._refine_compiled(K, pts, flat, level, contrast)
         np.testing.assert_array_equal(new, old)
         assert np.abs(old - pts).max() > 0.1  # the points moved
     # random points on a random image, including flat (zero-gradient) places
@@ -143,8 +219,16 @@ def test_refine_kernels(stages):
     pts = np.column_stack((rng.integers(0, 70, 3000), rng.integers(0, 60, 3000))).astype(np.int32)
     level = rng.uniform(20, 80, 3000)
     contrast = rng.uniform(0, 20, 3000)
-    np.testing.assert_array_equal(C._refine_compiled(K, pts, img, gx, gy, level, contrast),
+    np.testing.assert_array_equal(C._refine_compiled(K, pts, img, level, contrast),
                                   C._refine(pts, img, gx, gy, level, contrast))
+    # narrow: cv2.Sobel over the image
+    img = np.ascontiguousarray(img[:, :12])
+    pts = pts[pts[:, 0] < 12]
+    n = pts.shape[0]
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+    np.testing.assert_array_equal(C._refine_compiled(K, pts, img, level[:n], contrast[:n]),
+                                  C._refine(pts, img, gx, gy, level[:n], contrast[:n]))
 
 
 def test_indices_and_deviations_on_random_inputs():
