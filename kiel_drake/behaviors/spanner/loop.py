@@ -57,6 +57,7 @@ from kiel_drake.systems.trajectory import (
     ContextTrajectorySource,
     TrajectoryAttractor,
 )
+from kiel_drake.vision.opencv_threads import single_threaded_opencv
 from kiel_drake.vision.stereo import StereoCalibration
 
 __all__ = ["AttractionLoop", "EpisodeLog", "YAW_OFFSET", "MIN_CONTRAST"]
@@ -233,7 +234,8 @@ class AttractionLoop:
         t, done_at, stopped = 0.0, None, ""
         while t < end:
             t = min(t + 0.5, end)
-            simulator.AdvanceTo(t)
+            with single_threaded_opencv():  # its idle pool would spin against the renderer
+                simulator.AdvanceTo(t)
             status = self.attractor.status(att_context)
             track = self.tracker.GetOutputPort("track_state").Eval(tracker_context)
             if t > self.handover and not status.done and track.lost.any():
