@@ -24,14 +24,16 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["RestingBodies", "WAKE_CHECK", "REST_SPEED", "ROBOT_MODELS"]
+__all__ = ["RestingBodies", "WAKE_CHECK", "REST_SPEED", "REST_TIME", "ROBOT_MODELS"]
 
 #: The models that move with the arm.
 ROBOT_MODELS = ("rx90", "gripper")
 #: Simulated seconds between two checks of the episode loop (s).
 WAKE_CHECK = 0.05
-#: Below this speed (m/s, the angular part at :data:`BODY_REACH`) a released object is at rest.
-REST_SPEED = 1e-3
+#: An object is at rest when it has been slower than ``REST_SPEED`` (m/s, the angular part
+#: at :data:`BODY_REACH`) at every check for ``REST_TIME`` s (an object just put down has no
+#: speed yet, then settles into its support).
+REST_SPEED, REST_TIME = 1e-3, 0.2
 #: How far a body's collision geometry reaches from its origin, at most (m): the RX90's
 #: links are under 0.45 m, the table's parts under 0.1 m.
 BODY_REACH = 0.5
@@ -64,6 +66,11 @@ class RestingBodies:
                                 for g in plant.GetCollisionGeometriesForBody(b)}
         self._bodies = {m: [plant.get_body(b) for b in plant.GetBodyIndices(
             plant.GetModelInstanceByName(m))] for m in self._models}
+        self._slow_since: dict[str, float] = {}
+
+    def start(self) -> None:
+        """Forget the objects' rest clocks (a new episode)."""
+        self._slow_since = {}
 
     def _plant_context(self, root_context):
         return self._plant.GetMyMutableContextFromRoot(root_context)
@@ -101,14 +108,22 @@ class RestingBodies:
 
     def update(self, root_context, models: Iterable[str]) -> bool:
         """Release the held objects among ``models`` that the robot or a moving released
-        one is within the wake distance of; hold again each released one that has come to
-        rest (slower than :data:`REST_SPEED`) with neither the robot nor a moving object
+        one is within the wake distance of; hold each released one that has been at rest
+        (:data:`REST_SPEED`, :data:`REST_TIME`) with neither the robot nor a moving object
         within that distance. Returns whether any of ``models`` is held."""
         models = list(models)
         pc = self._plant_context(root_context)
+        now = root_context.get_time()
         held = set(self.held(root_context, models))
         awake = [m for m in models if m not in held]
         moving = {m for m in awake if self._body_speed(pc, m) >= REST_SPEED}
+        for m in awake:
+            if m in moving:
+                self._slow_since.pop(m, None)
+            else:
+                self._slow_since.setdefault(m, now)
+        resting = {m for m in awake if m not in moving
+                   and now - self._slow_since[m] >= REST_TIME - 1e-9}
         reach = self.wake_distance(root_context, awake)
         query = self._station.GetOutputPort("query_object").Eval(
             self._station.GetMyContextFromRoot(root_context))
@@ -126,18 +141,21 @@ class RestingBodies:
         for m in held & near:
             for joint in self._joints[m]:
                 joint.Unlock(pc)
-        for m in set(awake) - moving - near:
+        for m in resting - near:
             for joint in self._joints[m]:
                 joint.Lock(pc)
+            self._slow_since.pop(m, None)
+        for m in held & near:
+            self._slow_since.pop(m, None)
         return any(j.is_locked(pc) for m in models for j in self._joints[m])
 
     def advance(self, simulator, models: Iterable[str], t_end: float) -> None:
         """``simulator.AdvanceTo(t_end)``, in :data:`WAKE_CHECK` steps with an
-        :meth:`update` after each while any of ``models`` is held."""
+        :meth:`update` after each."""
         models = list(models)
         context = simulator.get_mutable_context()
-        holding = self.update(context, models)
-        while holding and context.get_time() < t_end - 1e-9:
+        self.update(context, models)
+        while context.get_time() < t_end - 1e-9:
             simulator.AdvanceTo(min(context.get_time() + WAKE_CHECK, t_end))
-            holding = self.update(context, models)
-        simulator.AdvanceTo(t_end)
+            self.update(context, models)
+        simulator.AdvanceTo(t_end)  # exactly (the checks' sums are rounded)

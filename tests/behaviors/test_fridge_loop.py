@@ -184,13 +184,17 @@ def test_objects_are_held_until_the_robot_comes_near_them(scenario, knowledge):
     context = loop._simulator.get_mutable_context()
     resting = loop._resting
     assert len(placed) == 1 + len(arrangement.obstacles)
-    assert resting.update(context, placed)  # the start is far from all ...
-    assert sorted(resting.held(context, placed)) == sorted(placed)  # ... all stay held
-    goal_model = next(m for m, (role, _) in placed.items() if role == "goal")
+    assert resting.held(context, placed) == []  # just put down: they settle first
     plant = loop._plant
     pc = plant.GetMyMutableContextFromRoot(context)
+    q_start = plant.GetPositions(pc, plant.GetModelInstanceByName("rx90"))
+    resting.advance(loop._simulator, placed, 0.6)  # the arm at the start, far from all
+    assert sorted(resting.held(context, placed)) == sorted(placed)
+    goal_model = next(m for m, (role, _) in placed.items() if role == "goal")
+    plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"), q_start)
+    plant.SetVelocities(pc, plant.GetModelInstanceByName("rx90"), np.zeros(6))
     reach = resting.wake_distance(context, [])
-    assert reach == pytest.approx(0.03)  # the margin: nothing moves
+    assert reach == pytest.approx(0.03, abs=1e-4)  # the margin: nothing moves
     goal = scene.goal_position(scenario, arrangement)
     in_front = goal - [0.01, 0.0, 0.0]  # the hand 1 cm before its grasp
     plant.SetPositions(pc, plant.GetModelInstanceByName("rx90"), ik.analytic_ik(in_front))
@@ -201,5 +205,5 @@ def test_objects_are_held_until_the_robot_comes_near_them(scenario, knowledge):
            if np.hypot(p.x - in_front[0], p.y - in_front[1]) > 0.15]
     assert far and set(far) <= set(held)
     z = loop._pose(goal_model).translation()[2]
-    loop._simulator.AdvanceTo(0.3)  # released: it settles on the shelf by itself
+    loop._simulator.AdvanceTo(0.9)  # released: it moves on by itself (still settling)
     assert loop._pose(goal_model).translation()[2] != z

@@ -8,7 +8,7 @@ from pydrake.multibody.math import SpatialVelocity
 
 from kiel_drake.behaviors import arrange
 from kiel_drake.behaviors.arrange.scene import scene_object
-from kiel_drake.robot.resting import RestingBodies
+from kiel_drake.robot.resting import REST_TIME, RestingBodies
 from kiel_drake.robot.scenario_edit import with_objects
 from kiel_drake.robot.station import build_station, station_plant
 
@@ -59,9 +59,28 @@ def test_held_objects_wake_when_something_moves_near_and_sleep_again_at_rest(tab
     plant.SetFreeBodySpatialVelocity(pc, first, SpatialVelocity(np.zeros(3), [0.0, 0.5, 0.0]))
     assert resting.wake_distance(context, models[:1]) == pytest.approx(0.105, abs=1e-6)
     assert not resting.update(context, models) and resting.held(context) == []
-    # at rest again with nothing moving near: both are held again
+    # at rest again with nothing moving near: held again after REST_TIME at rest
     plant.SetFreeBodySpatialVelocity(pc, first, SpatialVelocity(np.zeros(3), np.zeros(3)))
+    t0 = context.get_time()
+    for dt in (0.0, 0.1, REST_TIME - 0.05):
+        context.SetTime(t0 + dt)
+        assert not resting.update(context, models)  # not yet: at rest for less than that
+    context.SetTime(t0 + REST_TIME)
     assert resting.update(context, models) and resting.held(context) == models
+
+
+def test_objects_put_down_are_held_once_they_have_settled(table):
+    diagram, station, plant, models, bodies = table
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    resting = RestingBodies(station, plant, models)
+    resting.start()
+    simulator.Initialize()
+    assert not resting.update(context, models)  # just put down: no speed yet, not held
+    resting.advance(simulator, models, 0.1)
+    assert resting.held(context) == []
+    resting.advance(simulator, models, 1.0)  # settled on their feet, far from the arm
+    assert resting.held(context) == models
 
 
 def test_the_robot_near_wakes_an_object(table):

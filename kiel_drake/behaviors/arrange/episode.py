@@ -14,8 +14,8 @@ only from the camera (the arm waits at its home pose, out of view, while the ima
 taken). The objects are free bodies of a fixed pool (every object of the scenario); a
 trial puts its scene's objects at their poses in the Context and leaves the others parked
 5 m below the table (out of view, touching nothing), so that trial after trial runs
-without rebuilding the diagram. Every object is held still (locked) until the robot, or an
-object already released (the carried part), comes near it
+without rebuilding the diagram. Every object is held still (locked) once it has settled
+until the robot, or a moving object (the carried part), comes near it
 (:class:`~kiel_drake.robot.resting.RestingBodies`): the distractors far from the robot's
 path cost no contact at all.
 
@@ -269,12 +269,14 @@ class ArrangeLoop:
             # state) starts at a number of the seed's.
             self._faults.GetMyMutableContextFromRoot(context).get_mutable_abstract_state(
                 0).set_value(FaultState(frame=FAULT_FRAMES_PER_SEED * int(seed)))
-        # every object held still (the parked ones too) until something comes near it
-        self._resting.hold(context, self._models.values())
+        # the parked objects held still; those on the table once they have settled, until
+        # something comes near them
+        on_table = [self._models[name] for name, _ in placed]
+        self._resting.start()
+        self._resting.hold(context, [m for m in self._models.values() if m not in on_table])
         self._simulator.Initialize()
 
         wall = time.perf_counter()
-        on_table = [self._models[name] for name, _ in placed]
         self._resting.advance(self._simulator, on_table, start_time + 0.5)
         status = self._status(context)
         while (status.phase in ("settle", "execute", "verify")

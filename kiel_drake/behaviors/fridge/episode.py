@@ -22,9 +22,10 @@ signed distances) is read only to measure.
 :class:`FridgeLoop` builds the diagram once from the scenario: the station holds a fixed
 pool of free bodies per object kind (:mod:`.objects`). :meth:`FridgeLoop.run` resets the
 Context (``SetDefaultContext``, time 0), stands the arrangement's objects on the shelf and
-parks (locks) the unused ones, holds the placed ones still (locked) until the robot comes
-near them (:class:`~kiel_drake.robot.resting.RestingBodies`: a resting object far from the
-robot cannot move; its shelf contact costs 40 % of a physics step), sets the
+parks (locks) the unused ones, holds the placed ones still (locked) once they have settled
+and until the robot comes near them (:class:`~kiel_drake.robot.resting.RestingBodies`: a
+resting object far from the robot cannot move; its shelf contact costs 40 % of a physics
+step), sets the
 goal's mass, the arm's start joints, the task goal and the seeds, all in the Context, and
 runs: an episode is a function of (scenario, knowledge, arrangement, seed), whatever ran
 before it.
@@ -238,7 +239,7 @@ class FridgeLoop:
         self._navigator.set_random_seed(self._sub(self._navigator), int(seed))
         self._simulator.Initialize()
         placed = {model: where for model, where in placed.items() if where is not None}
-        self._resting.hold(context, placed)  # until the robot comes near
+        self._resting.start()  # each is held once it has settled, until the robot comes near
         return placed
 
     def _pose(self, model: str) -> RigidTransform:

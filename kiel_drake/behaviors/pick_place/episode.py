@@ -154,7 +154,7 @@ class PickPlaceLoop:
         self._plant.SetFreeBodyPose(
             self._plant.GetMyMutableContextFromRoot(context), self._block,
             RigidTransform(RollPitchYaw(0, 0, pick[2]), [pick[0], pick[1], table]))
-        self._resting.hold(context, self._block_model)
+        self._resting.start()  # the block held once settled, until the gripper comes near
         self._simulator.Initialize()
 
         wall_start = time.perf_counter()
