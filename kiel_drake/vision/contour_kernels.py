@@ -56,6 +56,8 @@ import math
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 __all__ = [
     "turn_parts", "rolled_boundaries", "indices_of", "deviations", "pruned_vertices",
@@ -79,6 +81,16 @@ def _jit(fn):
         return numba.njit(cache=False, nogil=True)(fn)
 
 
+def _jit_sum(fn):
+    """:func:`_jit` with LLVM allowed to reassociate the floating-point operations of
+    ``fn`` (and only those: ``fastmath={"reassoc"}``), so that a sum is vectorised: for
+    loops whose only chained operation is a float64 sum (its order then differs)."""
+    try:
+        return numba.njit(cache=True, nogil=True, fastmath={"reassoc"})(fn)
+    except RuntimeError:  # numba found no writable cache directory
+        return numba.njit(cache=False, nogil=True, fastmath={"reassoc"})(fn)
+
+
 # --------------------------------------------------------------------------- segmentation
 
 
@@ -100,25 +112,122 @@ def grey_range(img, out):
     return int(lo), int(hi)
 
 
+@intrinsic
+def _fma32(typingctx, a, b, c):
+    """``a * b + c`` of float32 values, rounded once (LLVM's ``fma``: the FMA instruction,
+    or the C library's ``fmaf`` on a machine without it)."""
+    if not (a == types.float32 and b == types.float32 and c == types.float32):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return types.float32(types.float32, types.float32, types.float32), codegen
+
+
 @_jit
-def flattened(blur, bg, bright, flat, pos, f8):
+def lerp_rows(src, i0, i1, f):
+    """The horizontal pass of ``cv2.resize(…, INTER_LINEAR)`` of the float32 image ``src``
+    as IPP computes it: ``out[:, j] = fma(src[:, i1[j]] - src[:, i0[j]], f[j], src[:, i0[j]])``
+    (the source columns and weights of ``contours._linear_weights``)."""
+    h = src.shape[0]
+    w = i0.shape[0]
+    out = np.empty((h, w), np.float32)
+    for i in range(h):
+        s = src[i]
+        o = out[i]
+        for j in range(w):
+            a = s[i0[j]]
+            o[j] = _fma32(s[i1[j]] - a, f[j], a)
+    return out
+
+
+@_jit
+def _lerp_row(rows, r0, r1, f, out):
+    """One row of the vertical pass: ``out = fma(rows[r1] - rows[r0], f, rows[r0])``;
+    ``rows[r0]`` itself when ``r1 == r0`` (the same but for -0.0, which stays -0.0: a
+    full-size table passed with the identity is taken as it is)."""
+    a = rows[r0]
+    if r1 == r0:
+        out[:] = a
+        return
+    b = rows[r1]
+    for j in range(out.shape[0]):
+        out[j] = _fma32(b[j] - a[j], f, a[j])
+
+
+@_jit
+def upsampled(rows, r0, r1, f, out):
+    """The vertical pass of ``cv2.resize(…, INTER_LINEAR)`` after :func:`lerp_rows`: row
+    ``i`` of ``out`` interpolates ``rows[r0[i]]`` and ``rows[r1[i]]`` with weight ``f[i]``
+    (the full-size table, which :func:`flattened` and :func:`flattened_tails` compute row
+    by row instead)."""
+    for i in range(out.shape[0]):
+        _lerp_row(rows, r0[i], r1[i], f[i], out[i])
+
+
+@_jit_sum
+def _flat_row(a, b, bright, flat, pos, f8):
+    """One row of :func:`flattened` (a loop the compiler vectorises); returns the sum of
+    ``pos`` (float64). (Each value is one float32 operation, which reassociation cannot
+    change.)"""
+    zero = np.float32(0.0)
+    top = np.float32(255.0)
+    total = 0.0
+    for j in range(a.shape[0]):
+        d = a[j] - b[j] if bright else b[j] - a[j]
+        flat[j] = d
+        p = d if d > zero else zero  # np.maximum(-0.0, 0.0) is +0.0
+        pos[j] = p
+        f8[j] = np.uint8(p if p < top else top)
+        total += np.float64(p)
+    return total
+
+
+@_jit
+def _count_row(f8, hist):
+    """Count the row ``f8`` into ``hist`` (four histograms, ``hist[j % 4]``, so that runs
+    of one value do not wait on each other's increments)."""
+    w = f8.shape[0]
+    j = 0
+    while j + 4 <= w:
+        hist[0, f8[j]] += 1
+        hist[1, f8[j + 1]] += 1
+        hist[2, f8[j + 2]] += 1
+        hist[3, f8[j + 3]] += 1
+        j += 4
+    while j < w:
+        hist[0, f8[j]] += 1
+        j += 1
+
+
+@_jit
+def _merged(hist4):
+    out = np.zeros(256, np.int64)
+    for k in range(4):
+        for v in range(256):
+            out[v] += hist4[k, v]
+    return out
+
+
+@_jit
+def flattened(blur, rows, r0, r1, f, bright, flat, pos, f8):
     """The flattened image ``flat = blur - bg`` (``bg - blur`` when not ``bright``), its
     positive part ``pos = np.maximum(flat, 0)`` and ``f8 = np.minimum(pos, 255)`` as uint8
     (truncated, as ``astype``), in one pass, float32 as numpy computes them (for finite
-    inputs). ``flat`` and ``pos`` may be ``blur`` itself (every pixel is read before it
-    is written)."""
+    inputs). The table ``bg`` is computed row by row (:func:`upsampled`'s rows) and not
+    stored. ``flat`` and ``pos`` may be ``blur`` itself (every pixel is read before it is
+    written). Returns the sum of ``pos`` (float64, in another order than
+    ``cv2.sumElems``) and the histogram of ``f8`` (256 counts)."""
     h, w = blur.shape
-    zero = np.float32(0.0)
-    top = np.float32(255.0)
+    bg = np.empty(w, np.float32)
+    hist = np.zeros((4, 256), np.int64)
+    total = 0.0
     for i in range(h):
-        for j in range(w):
-            a = blur[i, j]
-            b = bg[i, j]
-            d = a - b if bright else b - a
-            flat[i, j] = d
-            p = d if d > zero else zero  # np.maximum(-0.0, 0.0) is +0.0
-            pos[i, j] = p
-            f8[i, j] = np.uint8(p if p < top else top)
+        _lerp_row(rows, r0[i], r1[i], f[i], bg)
+        total += _flat_row(blur[i], bg, bright, flat[i], pos[i], f8[i])
+        _count_row(f8[i], hist)
+    return total, _merged(hist)
 
 
 @_jit
@@ -417,15 +526,17 @@ def deviation_tails(blur, bg, n_low, n_high):
 
 
 @_jit
-def flattened_tails(blur, bg, flat, pos, f8, n_low, n_high):
-    """:func:`flattened` for bright objects (``flat = blur - bg``, ``pos``, ``f8``) and
-    :func:`deviation_tails` of the same deviation, in one pass over the image (the tails
-    decide the polarity; for dark objects :func:`flattened` is run again). ``flat`` must
-    not be ``blur`` (the second pass needs it) nor ``bg``. Row by row: the row is
-    flattened, then its deviations (read back from ``flat``) go to the tails."""
+def flattened_tails(blur, rows, r0, r1, f, flat, pos, f8, n_low, n_high):
+    """:func:`flattened` for bright objects (``flat = blur - bg``, ``pos``, ``f8``, the sum
+    and the histogram) and :func:`deviation_tails` of the same deviation, in one pass over
+    the image (the tails decide the polarity; for dark objects :func:`flattened` is run
+    again). ``flat`` must not be ``blur`` (the second pass needs it). Row by row: the row
+    is flattened, then its deviations (read back from ``flat``) go to the tails. Returns
+    the two tails, the sum and the histogram."""
     h, w = blur.shape
-    zero = np.float32(0.0)
-    top = np.float32(255.0)
+    bg = np.empty(w, np.float32)
+    hist = np.zeros((4, 256), np.int64)
+    total = 0.0
     low = np.empty(n_low, np.float32)
     high = np.empty(n_high, np.float32)  # a max-heap of the negated largest values
     nl = 0
@@ -434,12 +545,9 @@ def flattened_tails(blur, bg, flat, pos, f8, n_low, n_high):
     cut_high = np.float32(np.inf)
     for i in range(h):
         fr = flat[i]
-        for j in range(w):
-            d = blur[i, j] - bg[i, j]
-            fr[j] = d
-            p = d if d > zero else zero  # np.maximum(-0.0, 0.0) is +0.0
-            pos[i, j] = p
-            f8[i, j] = np.uint8(p if p < top else top)
+        _lerp_row(rows, r0[i], r1[i], f[i], bg)
+        total += _flat_row(blur[i], bg, True, fr, pos[i], f8[i])
+        _count_row(f8[i], hist)
         if i % 2:
             continue
         for j in range(0, w, 2):  # the pixels and the order of deviation_tails
@@ -455,7 +563,7 @@ def flattened_tails(blur, bg, flat, pos, f8, n_low, n_high):
                     cut_high = high[0]
     low = np.sort(low[:nl])
     high = np.sort(-high[:nh])
-    return low, high
+    return low, high, total, _merged(hist)
 
 
 @_jit
@@ -505,23 +613,41 @@ def table_spread(flat, above):
     return med, _median(dev)
 
 
+@_jit_sum
+def _above_row(fr, t, orow):
+    """One row of :func:`above_count_spread`: ``orow = fr > t``; the count and the sum of
+    the values above (float64)."""
+    zero = np.float32(0.0)
+    n = 0
+    total = 0.0
+    for j in range(fr.shape[0]):
+        v = fr[j]
+        a = v > t
+        orow[j] = a
+        n += a
+        total += np.float64(v if a else zero)
+    return n, total
+
+
 @_jit
 def above_count_spread(flat, thr, out):
     """:func:`above_count` and :func:`table_spread` of its mask in one pass over the
     image (the table's pixels, every third in both directions, gathered row by row as
-    the row is compared): ``n``, the median and the MAD (NaN, NaN without table)."""
+    the row is compared), and the sum of ``flat`` where it is above (float64, in another
+    order than ``cv2.mean``'s): ``n``, the median and the MAD (NaN, NaN without table),
+    the sum."""
     h, w = flat.shape
     t = np.float32(thr)
     vals = np.empty(((h + 2) // 3) * ((w + 2) // 3), np.float32)
     n = 0
     nv = 0
+    total = 0.0
     for i in range(h):
         fr = flat[i]
         orow = out[i]
-        for j in range(w):
-            a = fr[j] > t
-            orow[j] = a
-            n += a
+        c, s = _above_row(fr, t, orow)
+        n += c
+        total += s
         if i % 3:
             continue
         for j in range(0, w, 3):
@@ -529,14 +655,63 @@ def above_count_spread(flat, thr, out):
                 vals[nv] = fr[j]
                 nv += 1
     if nv == 0:
-        return n, np.nan, np.nan
+        return n, np.nan, np.nan, total
     vals = vals[:nv]
     dev = vals.copy()
     med = _median(vals)
     m32 = np.float32(med)
     for i in range(nv):
         dev[i] = abs(dev[i] - m32)
-    return n, med, _median(dev)
+    return n, med, _median(dev), total
+
+
+@_jit
+def otsu_threshold(hist):
+    """Otsu's threshold of a 256-bin histogram as OpenCV's ``getThreshVal_Otsu_8u`` finds
+    it (``cv2.threshold(…, THRESH_OTSU)`` of a uint8 image without IPP): double
+    arithmetic, the levels where a class holds less than ``FLT_EPSILON`` skipped, the
+    first of equal maxima. With IPP, OpenCV takes IPP's threshold, which rounds
+    differently: on a near tie between levels that split the pixels differently the two
+    can differ, so the second value says whether there is one (another such level within
+    a relative 1e-9 of the best; the caller then asks ``cv2.threshold``)."""
+    n = 0
+    for i in range(256):
+        n += hist[i]
+    scale = 1.0 / n
+    mu = 0.0
+    for i in range(256):
+        mu += i * np.float64(hist[i])
+    mu *= scale
+    eps = np.float64(np.finfo(np.float32).eps)
+    sigmas = np.full(256, -1.0)
+    mu1 = 0.0
+    q1 = 0.0
+    max_sigma = 0.0
+    max_val = 0
+    for i in range(256):
+        p_i = hist[i] * scale
+        mu1 *= q1
+        q1 += p_i
+        q2 = 1.0 - q1
+        if min(q1, q2) < eps or max(q1, q2) > 1.0 - eps:
+            continue
+        mu1 = (mu1 + i * p_i) / q1
+        mu2 = (mu - q1 * mu1) / q2
+        sigma = q1 * q2 * (mu1 - mu2) * (mu1 - mu2)
+        sigmas[i] = sigma
+        if sigma > max_sigma:
+            max_sigma = sigma
+            max_val = i
+    near = max_sigma * (1.0 - 1e-9)
+    below = 0  # the pixels at or below the level i
+    at_best = 0
+    for i in range(max_val + 1):
+        at_best += hist[i]
+    for i in range(256):
+        below += hist[i]
+        if below != at_best and sigmas[i] >= near and max_sigma > 0.0:
+            return max_val, True
+    return max_val, False
 
 
 # --------------------------------------------------------------------------- refinement

@@ -236,14 +236,84 @@ def _background(blur: np.ndarray, size: int) -> np.ndarray | np.float32:
     if size <= 0:
         return np.float32(np.median(blur))
     h, w = blur.shape
+    return cv2.resize(_background_small(blur, size), (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _background_small(blur: np.ndarray, size: int) -> np.ndarray:
+    """:func:`_background` (``size > 0``) before it is resized to the image's size."""
+    h, w = blur.shape
     f = int(max(1, min(8, size // 8, h // 8, w // 8)))
     small = cv2.resize(blur, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA)
     k = max(3, int(round(size / f)) | 1)
     k = max(3, min(k, (min(small.shape) // 2) * 2 - 1))
     small8 = np.clip(np.round(small), 0, 255).astype(np.uint8)
     bg = cv2.medianBlur(small8, k).astype(np.float32)
-    bg = cv2.GaussianBlur(bg, (0, 0), max(1.0, k / 6.0), borderType=cv2.BORDER_REPLICATE)
-    return cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR)
+    return cv2.GaussianBlur(bg, (0, 0), max(1.0, k / 6.0), borderType=cv2.BORDER_REPLICATE)
+
+
+@cache
+def _linear_weights(n_dst: int, n_src: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The source indices ``i0``, ``i1`` and the float32 weights ``f`` of the bilinear
+    ``cv2.resize`` along one axis: ``(d + 0.5) · n_src / n_dst - 0.5``, clamped at the
+    borders (weight 0 on the first or last source pixel)."""
+    x = (np.arange(n_dst) + 0.5) * (n_src / n_dst) - 0.5
+    i0 = np.floor(x).astype(np.int64)
+    f = (x - i0).astype(np.float32)
+    f[(i0 < 0) | (i0 >= n_src - 1)] = 0.0
+    i0 = np.clip(i0, 0, n_src - 1)
+    i1 = np.minimum(i0 + 1, n_src - 1)
+    for a in (i0, i1, f):
+        a.flags.writeable = False
+    return i0, i1, f
+
+
+@cache
+def _lerp_is_resize(
+    kern: ModuleType, small: tuple[int, int], shape: tuple[int, int], ipp: bool
+) -> bool:
+    """Whether the kernels' bilinear upsampling (:func:`contour_kernels.lerp_rows`, then
+    :func:`contour_kernels.upsampled`) gives ``cv2.resize``'s values bit for bit for these
+    sizes, checked once on random values (it replicates IPP's resize, which OpenCV
+    calls when ``ipp``; OpenCV's own code rounds differently)."""
+    src = np.random.default_rng(0).uniform(0.0, 255.0, small).astype(np.float32)
+    ref = cv2.resize(src, shape[::-1], interpolation=cv2.INTER_LINEAR)
+    out = np.empty(shape, np.float32)
+    kern.upsampled(*_background_rows_of(kern, src, shape), out)
+    return out.tobytes() == ref.tobytes()
+
+
+def _background_rows_of(
+    kern: ModuleType, small: np.ndarray, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``small`` resized along the rows to the width of ``shape`` and the rows and
+    weights of the vertical pass (``contour_kernels.flattened``'s ``rows, r0, r1, f``)."""
+    h, w = shape
+    i0, i1, f = _linear_weights(w, small.shape[1])
+    return (kern.lerp_rows(small, i0, i1, f), *_linear_weights(h, small.shape[0]))
+
+
+@cache
+def _identity_rows(h: int) -> tuple[np.ndarray, np.ndarray]:
+    r = np.arange(h, dtype=np.int64)
+    z = np.zeros(h, np.float32)
+    r.flags.writeable = z.flags.writeable = False
+    return r, z
+
+
+def _background_rows(
+    kern: ModuleType, blur: np.ndarray, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_background` (``size > 0``) as the kernels take it: the reduced table
+    resized along the rows, and the rows and weights of the vertical pass (the
+    full-size table is never stored). Where the kernels' upsampling is not
+    ``cv2.resize``'s (:func:`_lerp_is_resize`), the full-size table of ``cv2.resize``
+    with the identity for the vertical pass."""
+    small = _background_small(blur, size)
+    if _lerp_is_resize(kern, small.shape, blur.shape, cv2.ipp.useIPP()):
+        return _background_rows_of(kern, small, blur.shape)
+    h, w = blur.shape
+    r, z = _identity_rows(h)
+    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), r, r, z
 
 
 def _auto_bright(blur: np.ndarray, bg: np.ndarray | np.float32) -> bool:
@@ -257,8 +327,8 @@ def _auto_bright(blur: np.ndarray, bg: np.ndarray | np.float32) -> bool:
 
 
 def _tail_sizes(shape: tuple[int, int]) -> tuple[int, int, int]:
-    """For :func:`_auto_bright_compiled`: the number of deviations and how many of the
-    smallest and of the largest the two percentiles need."""
+    """For ``contour_kernels.flattened_tails``: the number of deviations and how many of
+    the smallest and of the largest the two percentiles need."""
     h, w = shape
     n = ((h + 1) // 2) * ((w + 1) // 2)
     k_low = int(np.floor((n - 1) * 0.1 / 100.0))
@@ -270,14 +340,6 @@ def _bright_of_tails(n: int, low: np.ndarray, high: np.ndarray) -> bool:
     """:func:`_auto_bright`'s decision from the ascending tails of the ``n`` deviations."""
     hi = _percentile_of_sorted(high, n - high.shape[0], n, 99.9)
     return hi >= -_percentile_of_sorted(low, 0, n, 0.1)
-
-
-def _auto_bright_compiled(kern: ModuleType, blur: np.ndarray, bg: np.ndarray) -> bool:
-    """:func:`_auto_bright` with the kernels: only the tails the two percentiles need are
-    selected (by :func:`contour_kernels.deviation_tails`), in one pass."""
-    n, n_low, n_high = _tail_sizes(blur.shape)
-    low, high = kern.deviation_tails(blur, bg, n_low, n_high)
-    return _bright_of_tails(n, low, high)
 
 
 def _percentile_of_sorted(tail: np.ndarray, first: int, n: int, q: float) -> float:
@@ -980,53 +1042,51 @@ def extract_objects(
     # (full-size temporaries are reused: fresh ones cost page faults, more than the
     # arithmetic on them)
     blur = cv2.GaussianBlur(gray, (0, 0), blur_sigma) if blur_sigma > 0 else gray
-    bg = _background(blur, size)
-    fused = (kern is not None and isinstance(bg, np.ndarray) and polarity == "auto"
-             and blur is not gray)
-    if polarity != "auto":
-        bright = polarity == "bright"
-    elif fused:  # the polarity's tails in the pass that flattens for bright objects
-        flat = gray
+    med = mad = math.nan
+    if kern is not None and size > 0:
+        # the table row by row inside the passes, which also sum the positive part (the
+        # opposite polarity is no evidence of objects) and count the histogram of its
+        # clipped uint8 copy, for Otsu's threshold; with "auto" the first pass also
+        # collects the deviations' tails that decide the polarity
+        rows, r0, r1, fy = _background_rows(kern, blur, size)
+        f8 = np.empty(img.shape, np.uint8)
         pos = np.empty(img.shape, np.float32)
-        f8 = np.empty(img.shape, np.uint8)
-        n_dev, n_low, n_high = _tail_sizes(img.shape)
-        low, high = kern.flattened_tails(blur, bg, flat, pos, f8, n_low, n_high)
-        bright = _bright_of_tails(n_dev, low, high)
-        if not bright:
-            kern.flattened(blur, bg, bright, flat, pos, f8)
-        pos_sum = cv2.sumElems(pos)[0]
-    elif kern is not None and isinstance(bg, np.ndarray):
-        bright = _auto_bright_compiled(kern, blur, bg)
+        if polarity == "auto":
+            flat = gray if blur is not gray else np.empty(img.shape, np.float32)
+            n_dev, n_low, n_high = _tail_sizes(img.shape)
+            low, high, pos_sum, hist = kern.flattened_tails(blur, rows, r0, r1, fy, flat, pos,
+                                                            f8, n_low, n_high)
+            bright = _bright_of_tails(n_dev, low, high)
+            if not bright:
+                pos_sum, hist = kern.flattened(blur, rows, r0, r1, fy, bright, flat, pos, f8)
+        else:
+            bright = polarity == "bright"
+            flat = gray
+            pos_sum, hist = kern.flattened(blur, rows, r0, r1, fy, bright, flat, pos, f8)
+        thr, near_tie = kern.otsu_threshold(hist)
+        if near_tie:  # (IPP's Otsu may break a near tie otherwise)
+            thr, _ = cv2.threshold(f8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        # the mask, its count and sum, and the table's median and MAD (used below)
+        above = np.empty(img.shape, np.bool_)
+        n_above, med, mad, sum_above = kern.above_count_spread(flat, float(thr), above)
+        above8 = above.view(np.uint8)
+        mean_above = sum_above / n_above if n_above else 0.0
     else:
-        bright = _auto_bright(blur, bg)
-    # the flattened image, its positive part (the opposite polarity is no evidence of
-    # objects) and its sum, and that clipped to 0..255 for Otsu's threshold
-    if fused:
-        pass  # done above
-    elif kern is not None and isinstance(bg, np.ndarray):
-        flat = gray
-        pos = np.empty(img.shape, np.float32) if blur is gray else blur
-        f8 = np.empty(img.shape, np.uint8)
-        kern.flattened(blur, bg, bright, flat, pos, f8)
-        pos_sum = cv2.sumElems(pos)[0]
-    else:
+        bg = _background(blur, size)
+        bright = _auto_bright(blur, bg) if polarity == "auto" else polarity == "bright"
+        # the flattened image, its positive part and its sum, and that clipped to 0..255
+        # for Otsu's threshold
         flat = np.subtract(blur, bg, out=gray) if bright else np.subtract(bg, blur, out=gray)
         pos = np.maximum(flat, 0.0, out=None if blur is gray else blur)
         pos_sum = cv2.sumElems(pos)[0]
         f8 = np.minimum(pos, 255.0, out=pos).astype(np.uint8)
-    thr, _ = cv2.threshold(f8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    med = mad = math.nan
-    if kern is not None:  # (and the table's median and MAD, used below)
-        above = np.empty(img.shape, np.bool_)
-        n_above, med, mad = kern.above_count_spread(flat, thr, above)
-        above8 = above.view(np.uint8)
-    else:
+        thr, _ = cv2.threshold(f8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
         above = flat > thr
         above8 = above.view(np.uint8)
         n_above = cv2.countNonZero(above8)
+        mean_above = cv2.mean(flat, above8)[0]  # there flat > thr >= 0: the positive part
     if n_above == 0 or n_above == above.size:
         return []
-    mean_above = cv2.mean(flat, above8)[0]  # there flat > thr >= 0: the positive part
     mean_below = (pos_sum - mean_above * n_above) / (above.size - n_above)
     contrast = mean_above - mean_below
     if contrast < min_contrast:

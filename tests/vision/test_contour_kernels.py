@@ -86,10 +86,22 @@ def test_select_and_order_stats_on_random_inputs():
             assert K._median(x.copy()) == C._median(x)
 
 
+def auto_bright_of_tails(blur, bg):
+    """The polarity from deviation_tails (as flattened_tails' tails decide it)."""
+    n, n_low, n_high = C._tail_sizes(blur.shape)
+    return C._bright_of_tails(n, *K.deviation_tails(blur, bg, n_low, n_high))
+
+
+def full_rows(bg):
+    """flattened's table arguments for a full-size table (the identity vertical pass)."""
+    r, z = C._identity_rows(bg.shape[0])
+    return bg, r, r, z
+
+
 def test_deviation_tails_and_auto_bright(stages):
     rng = np.random.default_rng(1)
     for blur, bg, *_ in stages:
-        assert C._auto_bright_compiled(K, blur, bg) == C._auto_bright(blur, bg)
+        assert auto_bright_of_tails(blur, bg) == C._auto_bright(blur, bg)
         dev = np.sort((blur[::2, ::2] - bg[::2, ::2]).ravel())
         low, high = K.deviation_tails(blur, bg, 70, 80)
         np.testing.assert_array_equal(low, dev[:70])
@@ -97,9 +109,9 @@ def test_deviation_tails_and_auto_bright(stages):
     for shape in ((3, 3), (5, 8), (33, 17), (200, 101)):
         blur = rng.normal(100, 30, shape).astype(np.float32)
         bg = rng.normal(100, 5, shape).astype(np.float32)
-        assert C._auto_bright_compiled(K, blur, bg) == C._auto_bright(blur, bg)
+        assert auto_bright_of_tails(blur, bg) == C._auto_bright(blur, bg)
         blur = 2 * bg - blur  # the other polarity
-        assert C._auto_bright_compiled(K, blur, bg) == C._auto_bright(blur, bg)
+        assert auto_bright_of_tails(blur, bg) == C._auto_bright(blur, bg)
 
 
 def test_table_spread(stages):
@@ -119,10 +131,15 @@ def test_above_count_spread(stages):
     for flat in flats:
         for thr in (30.0, 5.0, float(np.median(flat)), float(flat.max()) + 1.0):
             out, ref = np.empty(flat.shape, bool), np.empty(flat.shape, bool)
-            n, med, mad = K.above_count_spread(flat, thr, out)
+            n, med, mad, total = K.above_count_spread(flat, thr, out)
             assert n == K.above_count(flat, thr, ref)
             np.testing.assert_array_equal(out, ref)
             assert (med, mad) == K.table_spread(flat, ref)
+            # the sum above (cv2.mean's numerator), in float64 and in another order
+            assert total == pytest.approx(cv2.mean(flat, ref.view(np.uint8))[0] * n,
+                                          rel=1e-12, abs=1e-9)
+            assert total == pytest.approx(flat[ref].astype(np.float64).sum(), rel=1e-12,
+                                          abs=1e-9)
     none = np.full((5, 5), 100.0, np.float32)  # no table: NaN
     assert np.isnan(K.above_count_spread(none, 1.0, np.empty((5, 5), bool))[1])
 
@@ -177,12 +194,15 @@ def test_grey_range_flattened_above_count(stages):
             f8ref = np.minimum(pos, 255.0).astype(np.uint8)
             flat, p, f8 = (np.empty_like(blur), np.empty_like(blur),
                            np.empty(blur.shape, np.uint8))
-            K.flattened(blur, bg, bright, flat, p, f8)
+            total, hist = K.flattened(blur, *full_rows(bg), bright, flat, p, f8)
             assert flat.tobytes() == ref.tobytes()
             assert p.tobytes() == pos.tobytes()
             np.testing.assert_array_equal(f8, f8ref)
+            # the sum (cv2.sumElems', in float64 in another order) and the histogram
+            assert total == pytest.approx(cv2.sumElems(pos)[0], rel=1e-12)
+            np.testing.assert_array_equal(hist, np.bincount(f8ref.ravel(), minlength=256))
             b2 = blur.copy()  # in place, as extract_objects calls it
-            K.flattened(b2, bg, bright, b2, p, f8)
+            assert K.flattened(b2, *full_rows(bg), bright, b2, p, f8)[0] == total
             assert b2.tobytes() == ref.tobytes()
         flat = blur - bg
         vals = np.unique(flat[::17, ::13])
@@ -211,16 +231,116 @@ def test_flattened_tails(stages):
             blur[2, 0], bg[2, 0] = -0.0, 0.0  # d = -0.0
         n, n_low, n_high = C._tail_sizes(blur.shape)
         flat, p, f8 = np.empty_like(blur), np.empty_like(blur), np.empty(blur.shape, np.uint8)
-        low, high = K.flattened_tails(blur, bg, flat, p, f8, n_low, n_high)
+        low, high, total, hist = K.flattened_tails(blur, *full_rows(bg), flat, p, f8, n_low,
+                                                   n_high)
         ref_low, ref_high = K.deviation_tails(blur, bg, n_low, n_high)
         assert low.tobytes() == ref_low.tobytes()
         assert high.tobytes() == ref_high.tobytes()
         rflat, rp, rf8 = np.empty_like(blur), np.empty_like(blur), np.empty(blur.shape, np.uint8)
-        K.flattened(blur, bg, True, rflat, rp, rf8)
+        assert K.flattened(blur, *full_rows(bg), True, rflat, rp, rf8)[0] == total
         assert flat.tobytes() == rflat.tobytes()
         assert p.tobytes() == rp.tobytes()
         np.testing.assert_array_equal(f8, rf8)
+        np.testing.assert_array_equal(hist, np.bincount(rf8.ravel(), minlength=256))
+        assert total == pytest.approx(rp.astype(np.float64).sum(), rel=1e-12)
         assert C._bright_of_tails(n, low, high) == C._auto_bright(blur, bg)
+
+
+def upsampled(small, shape):
+    out = np.empty(shape, np.float32)
+    K.upsampled(*C._background_rows_of(K, small, shape), out)
+    return out
+
+
+def test_upsampling_equals_cv2_resize():
+    """lerp_rows and upsampled (IPP's bilinear resize: fma) equal cv2.resize bit for bit,
+    on the sizes extract_objects resizes between and on random ones; without IPP
+    _lerp_is_resize tells when they do not (extract_objects then takes cv2.resize)."""
+    rng = np.random.default_rng(21)
+    sizes = [((64, 64), (512, 512)), ((32, 32), (256, 256)), ((41, 41), (333, 333)),
+             ((40, 51), (327, 412)), ((8, 8), (64, 71)), ((3, 2), (24, 19))]
+    sizes += [((int(a), int(b)), (int(a * c), int(b * d)))
+              for a, b, c, d in zip(rng.integers(2, 90, 40), rng.integers(2, 90, 40),
+                                    rng.uniform(1, 9, 40), rng.uniform(1, 9, 40), strict=True)]
+    ipp = cv2.ipp.useIPP()
+    for small_shape, shape in sizes:
+        for small in (rng.uniform(0, 255, small_shape).astype(np.float32),
+                      cv2.GaussianBlur(rng.uniform(0, 255, small_shape).astype(np.float32),
+                                       (0, 0), 2.0)):
+            ref = cv2.resize(small, shape[::-1], interpolation=cv2.INTER_LINEAR)
+            if ipp:
+                assert upsampled(small, shape).tobytes() == ref.tobytes(), (small_shape, shape)
+                assert C._lerp_is_resize(K, small_shape, shape, True)
+    # a side of one pixel: cv2 takes other code (never in extract_objects: its reduced
+    # table is at least 8 px wide); detected
+    for small_shape, shape in (((1, 1), (9, 9)), ((1, 27), (1, 188)), ((22, 1), (66, 1))):
+        small = rng.uniform(0, 255, small_shape).astype(np.float32)
+        same = upsampled(small, shape).tobytes() == cv2.resize(
+            small, shape[::-1], interpolation=cv2.INTER_LINEAR).tobytes()
+        assert C._lerp_is_resize(K, small_shape, shape, ipp) == same
+        # the kernels' table, row by row, is the one upsampled stores
+        rows = C._background_rows_of(K, small, shape)
+        flat, p, f8 = (np.empty(shape, np.float32), np.empty(shape, np.float32),
+                       np.empty(shape, np.uint8))
+        blur = rng.uniform(0, 255, shape).astype(np.float32)
+        K.flattened(blur, *rows, True, flat, p, f8)
+        assert flat.tobytes() == (blur - upsampled(small, shape)).tobytes()
+    try:  # OpenCV's own resize rounds differently: detected
+        cv2.ipp.setUseIPP(False)
+        assert not C._lerp_is_resize(K, (64, 64), (512, 512), False)
+    finally:
+        cv2.ipp.setUseIPP(ipp)
+
+
+def otsu_images(rng):
+    """Random images, constant ones, two and three levels, exact ties."""
+    out = []
+    for t in range(600):
+        kind = t % 6
+        shape = (int(rng.integers(1, 200)), int(rng.integers(1, 200)))
+        if kind == 0:
+            img = rng.integers(0, 256, shape)
+        elif kind == 1:
+            img = np.full(shape, rng.integers(0, 256))
+        elif kind == 2:
+            img = rng.choice(rng.integers(0, 256, int(rng.integers(2, 4))), shape)
+        elif kind == 3:
+            img = rng.normal(rng.uniform(0, 50), 5, shape)
+        elif kind == 4:  # a few objects on a dark table, an empty gap between
+            img = np.where(rng.random(shape) < rng.uniform(0.001, 0.5),
+                           rng.normal(150, 20, shape), rng.normal(3, 2, shape))
+        else:
+            img = rng.integers(0, 4, shape) * rng.integers(1, 80)
+        out.append(np.clip(img, 0, 255).astype(np.uint8))
+    for a in range(0, 256, 15):  # two levels split equally well at a and at their mean
+        for b in range(a + 1, 256, 13):
+            out.append(np.array([[a, b, a, b, (a + b) // 2]], np.uint8))
+            out.append(np.array([[a] * 3 + [b] * 5], np.uint8))
+    return out
+
+
+def test_otsu_threshold_equals_cv2(stages):
+    """otsu_threshold is cv2's Otsu threshold (OpenCV's own code, without IPP) on every
+    histogram, and IPP's wherever it reports no near tie."""
+    rng = np.random.default_rng(22)
+    imgs = otsu_images(rng) + [np.clip(s[2], 0, 255).astype(np.uint8) for s in stages]
+    ipp = cv2.ipp.useIPP()
+    n_ties = 0
+    try:
+        for use_ipp in (False, True):
+            cv2.ipp.setUseIPP(use_ipp and ipp)
+            for img in imgs:
+                ref, _ = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+                hist = np.bincount(img.ravel(), minlength=256).astype(np.int64)
+                thr, tie = K.otsu_threshold(hist)
+                if not (use_ipp and tie):
+                    assert thr == int(ref)
+                n_ties += tie
+    finally:
+        cv2.ipp.setUseIPP(ipp)
+    assert n_ties > 50  # the ties were flagged (the rest of the tests is not vacuous)
+    for img in imgs[-3:]:  # the rendered scenes: no tie
+        assert not K.otsu_threshold(np.bincount(img.ravel(), minlength=256))[1]
 
 
 def test_centroids(stages):
