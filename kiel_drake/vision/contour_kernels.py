@@ -26,13 +26,29 @@ little. Compiled here:
   (:func:`_pairwise_sum`), so that the sums are numpy's to the bit;
 - the full-frame elementwise steps of ``contours.extract_objects``, one pass each:
   :func:`grey_range` (range and float32 copy of the image), :func:`flattened` (the
-  flattened image, its positive part and that as uint8; :func:`flattened_tails` does it
-  for bright objects and collects :func:`deviation_tails` in the same pass, which saves a
-  second read of the two full-size images), :func:`above_count` (the threshold masks;
+  flattened image, its positive part, its sum and that as uint8 with its histogram;
+  :func:`flattened_tails` does it for bright objects and collects :func:`deviation_tails`
+  in the same pass, which saves a second read of the two full-size images), with the
+  table upsampled row by row inside the pass (:func:`lerp_rows`, :func:`upsampled`: the
+  full-size table is not stored), :func:`above_count` (the threshold masks;
   :func:`above_count_spread` gathers the table's pixels for :func:`table_spread`'s
-  median and MAD in the same pass).
+  median and MAD and sums the pixels above in the same pass); Otsu's threshold from the
+  histogram (:func:`otsu_threshold`).
 
-The kernels give the numpy versions' results bit for bit, with one exception:
+The bilinear upsampling replicates IPP's ``cv2.resize(…, INTER_LINEAR)`` of float32
+images, which OpenCV calls when it has IPP (rows, then columns, each
+``fma(b - a, f, a)``): bit-identical to ``cv2.resize`` there, for every size tested
+but those with a side of one pixel; ``contours._lerp_is_resize`` checks it once per pair
+of sizes and the caller takes ``cv2.resize``'s table otherwise (OpenCV without IPP
+rounds differently). :func:`otsu_threshold` is OpenCV's own ``getThreshVal_Otsu_8u``
+(bit for bit its threshold); IPP's, which OpenCV takes when it can, can break a near tie
+between two splits otherwise, and the kernel reports such a tie (the caller then asks
+``cv2.threshold``). The sums of :func:`flattened` and :func:`above_count_spread` (of the
+positive part and of the pixels above: ``cv2.sumElems`` and ``cv2.mean`` before) are
+float64 in another order (vectorised, :func:`_jit_sum`); they only feed the contrast
+test of ``contours.extract_objects`` and the default contrast of its refinement.
+
+Otherwise the kernels give the numpy versions' results bit for bit, with one exception:
 ``numpy.arctan2`` (which numpy computes with its own SIMD code) is not called here; the
 callers compute it with numpy between :func:`turn_parts` and :func:`rolled_boundaries`
 and between :func:`line_sums` and :func:`polished_polygons`. (The distance of a corner from

@@ -21,11 +21,16 @@ once (numpy's pairwise sums written out), the size test of the contours
 (``cv2.contourArea`` and ``cv2.arcLength`` replicated, as they are simple and
 well-defined), and the turning functions of all polygons in one call
 (``turning.turning_functions_batch``). Calling a library function per object costs more than
-the work on arrays of tens to hundreds of elements; the blurs, the median filter,
-resizing, Otsu's threshold, the masked mean and sum, the opening, ``findContours``,
-``approxPolyDP`` and the bilinear sampling stay OpenCV's (their results depend on its
-SIMD or IPP code; ``cv2.remap`` is called on a few long rows of samples, which it
-processes faster than many short ones, with the same values).
+the work on arrays of tens to hundreds of elements. Also compiled, full-frame: the
+table's bilinear upsampling (computed row by row inside the flattening pass; IPP's
+``cv2.resize`` replicated bit for bit, checked once per size, else ``cv2.resize``),
+the histogram for Otsu's threshold and the threshold (OpenCV's; ``cv2.threshold`` on a
+near tie, which IPP may break otherwise), and the sums for the contrast test (float64,
+in another order than ``cv2.sumElems`` and ``cv2.mean``). The blurs, the median filter,
+the reduction, the opening, ``findContours``, ``approxPolyDP`` and the bilinear sampling
+stay OpenCV's (their results depend on its SIMD or IPP code; ``cv2.remap`` is called on
+a few long rows of samples, which it processes faster than many short ones, with the
+same values).
 
 Limitations: the table must fill most of the view (objects covering more than half of the
 median window are taken for table); objects closer than about 2 px merge; with
