@@ -136,9 +136,33 @@ def _compiled() -> ModuleType | None:
     """
     try:
         from kiel_drake.vision import contour_kernels
+        from kiel_drake.vision.compiled import ensure_compiled
     except ImportError:  # numba missing or unusable: the numpy versions run
         return None
+    ensure_compiled(contour_kernels, _warm_up)  # compiled once per installation, announced
     return contour_kernels
+
+
+def warm_up_image(bright: bool = True, size: int = 160) -> np.ndarray:
+    """A small drawn scene (a triangle, an L, a disc and a bar on a shaded table) for the
+    kernels' warm-up (:mod:`kiel_drake.vision.compiled`): light objects, or dark ones."""
+    img = np.repeat(np.linspace(70.0, 110.0, size, dtype=np.float32)[None, :], size, axis=0)
+    level = 210.0 if bright else 10.0
+    polygons = [[(20, 20), (70, 28), (30, 68)], [(95, 20), (140, 20), (140, 34), (109, 34),
+                                                 (109, 70), (95, 70)], [(20, 100), (70, 110),
+                                                                         (66, 130), (16, 120)]]
+    for poly in polygons:
+        cv2.fillPoly(img, [np.array(poly, np.int32)], level)
+    cv2.circle(img, (115, 115), 22, level, -1)
+    return cv2.GaussianBlur(img, (0, 0), 0.8).astype(np.uint8)
+
+
+def _warm_up() -> None:
+    """Every kernel of :mod:`contour_kernels` compiled: both polarities, both options."""
+    for bright in (True, False):
+        extract_objects(warm_up_image(bright))
+        extract_objects(warm_up_image(bright), polarity="bright" if bright else "dark",
+                        refine=False, background_size=0, blur_sigma=0.0)
 
 
 @dataclass(frozen=True, eq=False)

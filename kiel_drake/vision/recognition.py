@@ -1050,9 +1050,23 @@ def _compiled() -> ModuleType | None:
     numba."""
     try:
         from kiel_drake.vision import recognition_kernels
+        from kiel_drake.vision.compiled import ensure_compiled
     except ImportError:  # numba missing or unusable: the numpy version runs
         return None
+    ensure_compiled(recognition_kernels, _warm_up)  # compiled once per installation
     return recognition_kernels
+
+
+def _warm_up() -> None:
+    """Every kernel of :mod:`recognition_kernels` compiled: the drawn scene of
+    :func:`~kiel_drake.vision.contours.warm_up_image` recognised against its own objects."""
+    from kiel_drake.vision.contours import warm_up_image
+
+    objects = [o for o in extract_objects(warm_up_image()) if o.whole]
+    library = ModelLibrary()
+    for k, obj in enumerate(objects):
+        library.add(model_from_object(f"warm_up_{k}", obj), warn=False)
+    recognise(objects, library)
 
 
 def _refine_rotations_numpy(

@@ -267,9 +267,24 @@ def _compiled() -> ModuleType | None:
     """The numba kernels (:mod:`kiel_drake.vision.turning_kernels`), or None without numba."""
     try:
         from kiel_drake.vision import turning_kernels
+        from kiel_drake.vision.compiled import ensure_compiled
     except ImportError:  # numba missing or unusable: the numpy versions run
         return None
+    ensure_compiled(turning_kernels, _warm_up)  # compiled once per installation, announced
     return turning_kernels
+
+
+def _warm_up() -> None:
+    """Every kernel of :mod:`turning_kernels` compiled: a triangle, a square and a
+    regular 12-gon as polygons and as turning functions, one by one and in a batch."""
+    tri = np.array([[0.0, 0.0], [2.0, 0.0], [0.5, 1.5]])
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    a = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    ring = np.c_[np.cos(a), np.sin(a)]
+    polygons = np.vstack([tri, square, ring])
+    turning_functions_batch(polygons, np.array([0, 3, 7]), np.array([3, 7, 19]), True)
+    turning_distance(tri, ring)
+    turning_distance(turning_function(square), turning_function(ring))
 
 
 def _clean_error(status: int, i: int, j: int, name: str) -> ValueError:
