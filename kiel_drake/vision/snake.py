@@ -62,8 +62,9 @@ pixel grids; each can be seen in the code below):
   points rotate round a corner;
 * *no growth*: a point may not leave the initial polygon; small self-intersection loops
   ("ears") are cut out after every iteration;
-* *pruning* (length rule): a point left floating on the background whose removal does not
-  let the polygon cross an object is removed from the result; one that objects reach
+* *pruning* (length rule): a point left floating on the background, or a reflex point
+  resting against an object's corner inside the hull, whose removal does not let the
+  polygon cross an object is removed from the result; a floating one that objects reach
   past (its neighbours' chord cuts a corner or an arc) is replaced by the hull of those
   object pixels (OpenCV's convex hull), moved out to the background;
 * *sub-pixel refinement* (:func:`refine_subpixel`): after convergence the points sit on
@@ -917,8 +918,8 @@ class SnakeStepper:
 
     # ------------------------------------------------------------------ result
     def _prune_floating(self, pts: np.ndarray) -> np.ndarray:
-        """Remove, or wrap onto the objects, points left floating on the background
-        (length rule).
+        """Remove, or wrap onto the objects, points left floating on the background, and
+        remove reflex points resting on an object's corner (length rule).
 
         A point can be held off the convex hull when every move would pull one of its
         segments across an object corner. Such a point (no object within a few pixels) is
@@ -928,7 +929,10 @@ class SnakeStepper:
         is replaced by the hull of the object pixels in the triangle (the convex hull's
         chain between the two neighbours, on the point's side), each vertex moved out to
         the first background pixel. That is where the length rule's points would come to
-        rest if no corner held them off.
+        rest if no corner held them off. A reflex point (the polygon turns inwards there)
+        can rest against an object's corner inside the hull, its neighbours on the
+        objects beyond (an L's end between two objects of an assembly: 16 px off the hull);
+        it too is removed when its triangle holds no deep object interior.
         """
         far = SEGMENT_DEPTH[self.rule] + 2.5
         objects = None
@@ -937,7 +941,7 @@ class SnakeStepper:
             i = 0
             while i < len(pts) and len(pts) > 3:
                 p = pts[i]
-                if self._clearance[p[1], p[0]] <= far:
+                if self._clearance[p[1], p[0]] <= far and not self._reflex(pts, i):
                     i += 1
                     continue
                 tri = np.array([pts[i - 1], p, pts[(i + 1) % len(pts)]])
@@ -963,6 +967,14 @@ class SnakeStepper:
             if not changed or len(pts) <= 3:
                 break
         return pts
+
+    @staticmethod
+    def _reflex(pts: np.ndarray, i: int) -> bool:
+        """Whether point ``i`` is a reflex corner of the polygon (it turns against the
+        polygon's orientation): never a vertex of the shortest curve round the objects."""
+        a, p, b = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
+        turn = float((p[0] - a[0]) * (b[1] - p[1]) - (p[1] - a[1]) * (b[0] - p[0]))
+        return turn * polygon_signed_area(pts.astype(float)) < 0
 
     def _object_pixels(self) -> np.ndarray:
         """Refused pixels inside the initial polygon in regions of at least

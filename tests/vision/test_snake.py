@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import cv2
 import numpy as np
 import pytest
 
@@ -396,3 +399,24 @@ def test_run_on_image_row(arch):
     assert row["hausdorff_px"] >= row["mean_px"] >= 0
     with pytest.raises(ValueError, match="rule"):
         run_on_image(arch.image, arch.truth, arch.initial_points, "magic")
+
+
+#: A frame of a random boundary scene (seed 907: an L and a half disc, 16 mm apart), cut
+#: round the user's selection: the length rule's point came to rest on the L's end, inside
+#: the hull, 16 px off it (the loop's own check refused the contour).
+_FRAME_907 = Path(__file__).resolve().parents[1] / "data" / "boundary_seed907_frame.png"
+
+
+def test_length_rule_does_not_rest_on_a_corner_inside_the_hull():
+    image = cv2.imread(str(_FRAME_907), cv2.IMREAD_GRAYSCALE)
+    u0, v0, u1, v1 = 14.38, 15.63, 152.82, 247.88  # the selection
+    corners = np.array([[u0, v1], [u1, v1], [u1, v0], [u0, v0]])
+    start = resample_closed(corners, spacing=4.94)
+    res = snake(image, start, rule="length")
+    # the objects' hull, from the frame (half way between table and objects)
+    mask = (image > 0.5 * (np.median(image) + 230)).astype(np.uint8)
+    found, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    hull = cv2.convexHull(np.vstack([c for c in found if cv2.contourArea(c) > 50])).reshape(-1, 2)
+    assert res.found
+    assert mean_distance(res.points, hull.astype(float)) <= 1.0
+    assert hausdorff(res.points, hull.astype(float)) <= 3.0
