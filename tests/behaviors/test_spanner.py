@@ -41,6 +41,10 @@ def test_calibration_from_the_tracked_reference_point(learning):
     # the tracked reference point lies where the ideal camera projects it
     err = np.linalg.norm(c.image_points - c.true_image_points, axis=2)
     assert np.median(err) < 0.3
+    # once a preliminary DLT predicted the point, the moves between the stops were not
+    # rendered, and the stops reached over them were found where the point is
+    assert 0 < c.rendered_pairs < c.course_pairs
+    assert err.max() < 1.0
 
 
 def test_learned_trajectory_is_the_quarter_circle(learning, tmp_path):
