@@ -17,6 +17,8 @@ is written by hand; the tests check it against the MultibodyPlant's own forward 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
@@ -131,13 +133,25 @@ def within_limits(q: np.ndarray, tolerance: float = 1e-9) -> bool:
 
 
 def _wrap_near(angle: float, reference: float, lower: float, upper: float) -> float | None:
-    """The 2π-equivalent of ``angle`` within [lower, upper] nearest ``reference`` (or None)."""
-    base = angle + 2.0 * np.pi * np.round((reference - angle) / (2.0 * np.pi))
-    candidates = [base + k * 2.0 * np.pi for k in (-2, -1, 0, 1, 2)]
-    inside = [c for c in candidates if lower - 1e-12 <= c <= upper + 1e-12]
-    if not inside:
-        return None
-    return min(inside, key=lambda c: abs(c - reference))
+    """The 2π-equivalent of ``angle`` within [lower, upper] nearest ``reference`` (or None).
+
+    (Python floats: called tens of times per IK solution, where numpy's scalar overhead
+    was most of the time; ``round`` rounds half to even, as ``np.round``.)"""
+    turn = 2.0 * math.pi
+    base = angle + turn * round((reference - angle) / turn)
+    lo, hi = lower - 1e-12, upper + 1e-12
+    best = None
+    for k in (-2, -1, 0, 1, 2):  # the first of equally near ones, as min() picks it
+        c = base + k * turn
+        if lo <= c <= hi and (best is None or abs(c - reference) < abs(best - reference)):
+            best = c
+    return best
+
+
+def _same_solution(q: np.ndarray, u: np.ndarray) -> bool:
+    """``np.allclose(q, u, atol=1e-9)`` (its default rtol 1e-5), without its overhead."""
+    return all(abs(a - b) <= 1e-9 + 1e-5 * abs(b) for a, b in zip(q.tolist(), u.tolist(),
+                                                                   strict=True))
 
 
 def inverse_kinematics(
@@ -212,7 +226,7 @@ def inverse_kinematics(
                 solutions.append(np.array([q1, q2, q3, q4w, q5, q6w]))
     unique: list[np.ndarray] = []
     for q in solutions:
-        if not any(np.allclose(q, u, atol=1e-9) for u in unique):
+        if not any(_same_solution(q, u) for u in unique):
             unique.append(q)
     if not unique:
         raise UnreachablePoseError("flange pose reachable only outside the RX90's joint limits")
