@@ -45,6 +45,7 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
+    AddRigidHydroelasticProperties,
     CollisionFilterDeclaration,
     GeometrySet,
     MakeRenderEngineVtk,
@@ -53,6 +54,7 @@ from pydrake.geometry import (
     ProximityProperties,
     RenderEngineVtkParams,
     Role,
+    RoleAssign,
     Sphere,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -155,6 +157,10 @@ class Scenario:
     q0: list[float] = field(default_factory=lambda: [0.0] * 6)
     gripper_opening0: float = 0.06
     objects: list[SceneObject] = field(default_factory=list)
+    #: The finger plates' hydroelastic contact: "compliant" (as ``gripper.urdf`` declares
+    #: them) or "rigid" (metal plates; every object they grasp is compliant, so a grasp
+    #: still has contact patches). See :func:`_set_finger_contact`.
+    finger_contact: str = "compliant"
 
     def validate(self, where: str, prefix: str = "") -> None:
         """Refuse values the station cannot be built from (:class:`ScenarioError` naming
@@ -182,6 +188,9 @@ class Scenario:
                  "outside the RX90's joint limits")
         check_number(self.gripper_opening0, where, f"{prefix}gripper_opening0", low=0.0,
                      high=GRIPPER_MAX_OPENING)
+        if self.finger_contact not in FINGER_CONTACTS:
+            fail(where, f"{prefix}finger_contact",
+                 f"one of {', '.join(FINGER_CONTACTS)}, got {self.finger_contact!r}")
         names = [c.name for c in self.cameras]
         if len(set(names)) != len(names):
             fail(where, f"{prefix}cameras", f"camera names must be unique, got {names}")
@@ -314,6 +323,36 @@ def _filter_feet_and_prisms(plant: MultibodyPlant, scene_graph, prisms: list, fe
     filters.Apply(CollisionFilterDeclaration()
                   .ExcludeBetween(GeometrySet(feet), GeometrySet(moving))
                   .ExcludeBetween(GeometrySet(prisms), GeometrySet(fixed)))
+
+
+#: The finger plates' contact models (:attr:`Scenario.finger_contact`).
+FINGER_CONTACTS = ("compliant", "rigid")
+
+
+def _set_finger_contact(plant: MultibodyPlant, scene_graph, gripper, kind: str) -> None:
+    """Make the finger plates rigid hydroelastic (``kind == "rigid"``; friction and
+    dissipation kept), or leave them as ``gripper.urdf`` declares them.
+
+    Measured in the pick-and-place loop: with compliant plates the held phase cost five
+    times as much per simulated second as free motion (two compliant-compliant contact
+    surfaces of about 22 faces each, 0.9-1.4 ms a 2 ms step), with rigid ones 2.4 times;
+    ``evaluate arrange --trials 20`` gave the same figures with either (20/20, 0.63 mm).
+    The spanner's handle, turned through contact, slipped in rigid plates (2 of 6 trials
+    off the path), so its scenario keeps them compliant."""
+    if kind == "compliant":
+        return
+    inspector = scene_graph.model_inspector()
+    for name in ("left_finger", "right_finger"):
+        for gid in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, gripper)):
+            old = inspector.GetProximityProperties(gid)
+            props = ProximityProperties()
+            for group in old.GetGroupNames():
+                if group == "hydroelastic":
+                    continue
+                for key in old.GetPropertiesInGroup(group):
+                    props.AddProperty(group, key, old.GetProperty(group, key))
+            AddRigidHydroelasticProperties(properties=props)
+            scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
 
 
 def _apply_gains(plant: MultibodyPlant, instance, gains) -> None:
@@ -479,6 +518,7 @@ def build_station(
     _apply_gains(plant, gripper, (FINGER_GAINS,))
     plant.Finalize()
     _filter_feet_and_prisms(plant, scene_graph, prisms, feet)
+    _set_finger_contact(plant, scene_graph, gripper, scenario.finger_contact)
 
     q0 = np.asarray(scenario.q0, dtype=float)
     plant.SetDefaultPositions(rx90, q0)

@@ -35,6 +35,9 @@ time_step: 0.002
 # The flat objects stand on point-contact feet (kiel_drake/robot/station.py), which SAP
 # regularises as near rigid; at 0.5 they sink 0.012 mm (0.1 mm at Drake's default 1.0).
 sap_near_rigid_threshold: 0.5
+# Rigid hydroelastic finger plates (kiel_drake/robot/station.py, _set_finger_contact): a
+# held part costs 2.4 times a free-motion step instead of 5 times, the same figures.
+finger_contact: rigid
 table_height: 0.0
 q0: [0.0, -0.3, 2.1, 0.0, 1.3, 0.0]
 objects: []

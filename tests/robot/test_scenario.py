@@ -34,3 +34,11 @@ def test_bad_object_pose_rejected():
     text = base.replace("objects: []", "objects:\n- {name: a, shape: x, pose: [0.5, 0.0]}")
     with pytest.raises(ScenarioError, match="pose"):
         load_scenario(text=text)
+
+
+def test_bad_finger_contact_rejected():
+    base = (load_scenario.__globals__["default_scenario_path"]()).read_text()
+    assert "finger_contact: rigid" in base  # the table scenes' plates
+    text = base.replace("finger_contact: rigid", "finger_contact: rubber")
+    with pytest.raises(ScenarioError, match="finger_contact.*rubber"):
+        load_scenario(text=text)

@@ -123,3 +123,34 @@ def test_objects_stand_on_feet_on_the_table_and_on_prisms_on_each_other():
     low = poses[int(plant.GetBodyByName("low").index())].translation()
     high = poses[int(plant.GetBodyByName("high").index())].translation()
     assert abs(low[2]) < 3e-4 and abs(high[2] - 0.02) < 5e-4
+
+
+def test_finger_contact_rigid_or_as_the_urdf_declares_it():
+    """``finger_contact: rigid`` makes the finger plates rigid hydroelastic with the
+    URDF's friction and dissipation; "compliant" keeps the URDF's compliant plates."""
+    import dataclasses
+
+    from kiel_drake.robot.station import load_scenario
+
+    def finger_properties(kind):
+        station = build_station(dataclasses.replace(load_scenario(), finger_contact=kind,
+                                                    cameras=[]))
+        plant = station_plant(station)
+        inspector = station.GetSubsystemByName("scene_graph").model_inspector()
+        gripper = plant.GetModelInstanceByName("gripper")
+        found = []
+        for name in ("left_finger", "right_finger"):
+            for gid in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, gripper)):
+                p = inspector.GetProximityProperties(gid)
+                friction = p.GetProperty("material", "coulomb_friction")
+                found.append((sorted(p.GetPropertiesInGroup("hydroelastic")),
+                              p.GetProperty("material", "hunt_crossley_dissipation"),
+                              friction.static_friction(), friction.dynamic_friction()))
+        return found
+
+    compliant, rigid = finger_properties("compliant"), finger_properties("rigid")
+    assert len(compliant) == len(rigid) == 2
+    for (c_keys, *c_material), (r_keys, *r_material) in zip(compliant, rigid, strict=True):
+        assert "hydroelastic_modulus" in c_keys and "hydroelastic_modulus" not in r_keys
+        assert r_keys == ["compliance_type"]
+        assert c_material == r_material == [3.0, 1.0, 1.0]
