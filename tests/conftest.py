@@ -21,16 +21,20 @@ def small_table_scenario():
     return scenario
 
 
-#: The slowest test modules (seconds of a run, most first), measured with --durations=0.
-#: They are collected first, each kept whole, so that pytest-xdist hands them out first and
+#: The slowest tests (node-id prefixes, by seconds of a run, most first), measured with
+#: --durations=0. They are collected first, so that pytest-xdist hands them out first and
 #: the short tests fill in behind them: no long test starts last while the other worker
-#: idles. With xdist's default chunks (a quarter of a worker's share sent at once) the first
-#: worker got all of them: 193 tests in 547 s while the other ran 1351 in 128 s and then
-#: idled; the test command's ``--maxschedchunk 1`` hands out one test at a time (437 s in
-#: the next run).
+#: idles. The test command's ``--dist loadgroup`` hands out one test (or one group, below)
+#: at a time; with xdist's default chunks (a quarter of a worker's share sent at once) the
+#: first worker got all of them: 193 tests in 547 s while the other ran 1351 in 128 s.
+#: In a clean clone the first notebook compiles the vision's numba kernels (about 27 s,
+#: :mod:`kiel_drake.vision.compiled`); the Ray tests, which need none of them, come second,
+#: so that the other worker runs them meanwhile instead of waiting for the kernels.
 SLOW_FIRST = (
-    "tests/test_notebooks.py",
+    "tests/test_notebooks.py::test_notebook_runs_and_shows_its_figures[01",
     "tests/evaluation/test_evaluation_ray.py",
+    "tests/learning/test_parallel_training.py",
+    "tests/test_notebooks.py",
     "tests/behaviors/test_arrange.py",
     "tests/behaviors/test_fridge_loop.py",
     "tests/test_browser.py",
@@ -40,12 +44,32 @@ SLOW_FIRST = (
     "tests/behaviors/test_pick_place.py",
 )
 
+#: Modules run whole on one worker (an ``xdist_group`` each, honoured by ``--dist
+#: loadgroup``). Most have module-scoped fixtures that learn or build something costly
+#: (arrange's prepared knowledge 9-10 s, the spanner's learning 8-9 s, the fridge loop's
+#: knowledge 5-6 s, the browser's site 5-8 s, the wheel 1 s, the navigation systems'
+#: networks 1 s): handed out one test at a time, a module's tests ran on both workers and
+#: each worker built its fixtures again. The two Ray modules share one group: two local
+#: Ray clusters at once, one per worker, would only contend for the two cores.
+ONE_WORKER = {
+    "tests/behaviors/test_arrange.py": "arrange",
+    "tests/behaviors/test_fridge_loop.py": "fridge_loop",
+    "tests/test_browser.py": "browser",
+    "tests/behaviors/test_spanner.py": "spanner",
+    "tests/test_packaging.py": "packaging",
+    "tests/systems/test_navigation_systems.py": "navigation_systems",
+    "tests/evaluation/test_evaluation_ray.py": "ray",
+    "tests/learning/test_parallel_training.py": "ray",
+}
+
 
 def pytest_collection_modifyitems(session, config, items):
-    rank = {path: k for k, path in enumerate(SLOW_FIRST)}
-
     def key(item):
-        path = item.nodeid.split("::", 1)[0]
-        return rank.get(path, len(SLOW_FIRST))
+        return next((k for k, prefix in enumerate(SLOW_FIRST)
+                     if item.nodeid.startswith(prefix)), len(SLOW_FIRST))
 
     items.sort(key=key)  # stable: every module's own order is kept
+    for item in items:
+        group = ONE_WORKER.get(item.nodeid.split("::", 1)[0])
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
