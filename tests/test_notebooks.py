@@ -1,6 +1,7 @@
 """Every notebook runs top to bottom headless (nbclient), as a user runs it, and every cell
 that draws shows its figure (the kernel uses the inline backend, as Jupyter does)."""
 
+import json
 import re
 from pathlib import Path
 
@@ -21,6 +22,10 @@ MIN_IMAGES = {"00_tour": 1, "01_recognition_and_arrangement": 4, "02_snake_bound
 def test_notebooks_are_committed_without_outputs():
     assert NOTEBOOKS
     for path in NOTEBOOKS:
+        # an id on every cell of the file (nbformat 4.5: reading adds the missing ones with
+        # a warning today; its future versions refuse such a file)
+        raw = json.loads(path.read_text(encoding="utf-8"))
+        assert [k for k, cell in enumerate(raw["cells"]) if "id" not in cell] == [], path.name
         notebook = nbformat.read(path, as_version=4)
         for cell in notebook.cells:
             if cell.cell_type == "code":
