@@ -14,6 +14,7 @@ no module uses another module's ``_private`` name.
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -69,8 +70,10 @@ def _resolve(importer: str, node: ast.ImportFrom) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
+@cache
 def _imports(module: str) -> list[tuple[str, list[str], int]]:
-    """(imported module, names taken from it, line) for every import in ``module``."""
+    """(imported module, names taken from it, line) for every import in ``module``
+    (parsed when a test first asks: not while pytest collects, in every worker)."""
     tree = ast.parse(MODULES[module].read_text(encoding="utf-8"))
     found = []
     for node in ast.walk(tree):
@@ -102,19 +105,22 @@ def _internal(name: str) -> str | None:
     return None
 
 
-GRAPH = {m: sorted({t for name, _, _ in _imports(m) if (t := _internal(name)) and t != m})
-         for m in MODULES}
+@cache
+def _graph() -> dict[str, list[str]]:
+    """The kiel_drake modules each module imports."""
+    return {m: sorted({t for name, _, _ in _imports(m) if (t := _internal(name)) and t != m})
+            for m in MODULES}
 
 
 def test_modules_found():
     assert "kiel_drake.cli" in MODULES and "kiel_drake.vision.turning" in MODULES
-    assert all(m in GRAPH for m in MODULES)
+    assert all(m in _graph() for m in MODULES)
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_point_down(module):
     upward = [f"{module} (layer {_layer(module)}) imports {t} (layer {_layer(t)})"
-              for t in GRAPH[module] if _layer(t) > _layer(module)]
+              for t in _graph()[module] if _layer(t) > _layer(module)]
     assert not upward, "\n".join(upward)
 
 
@@ -128,7 +134,7 @@ def test_no_import_cycles():
         counter[0] += 1
         stack.append(v)
         on_stack.add(v)
-        for w in GRAPH[v]:
+        for w in _graph()[v]:
             if w not in index:
                 visit(w)
                 low[v] = min(low[v], low[w])
@@ -145,7 +151,7 @@ def test_no_import_cycles():
             if len(component) > 1:
                 cycles.append(sorted(component))
 
-    for module in sorted(GRAPH):
+    for module in sorted(_graph()):
         if module not in index:
             visit(module)
     assert not cycles, f"import cycles: {cycles}"
