@@ -102,21 +102,40 @@ text-align:left}.ok{color:#080}.failed{color:#b00}img{max-width:49%;margin:2px;
 border:1px solid #ccc}iframe{width:100%;height:560px;border:1px solid #ccc}"""
 
 
+#: A table with more columns than this and at most :data:`_FEW_ROWS` rows is shown turned
+#: (one row per column, one column per row): a demo's per-trial table of two trials and some
+#: twenty fields otherwise ran off the page.
+_WIDE_COLUMNS = 8
+_FEW_ROWS = 6
+
+
+def _cell(v: Any) -> str:
+    text = format_value(v)
+    css = {"yes": ' class="ok"', "NO": ' class="failed"'}.get(text, "")
+    return f"<td{css}>{html.escape(text)}</td>"
+
+
 def _table(rows: Sequence[dict[str, Any]]) -> str:
     if not rows:
         return "<p>(no measurements)</p>"
     columns: list[str] = []
     for row in rows:
         columns += [k for k in row if k not in columns]
+    if len(columns) > _WIDE_COLUMNS and len(rows) <= _FEW_ROWS:
+        return _turned_table(columns, rows)
     head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
-
-    def cell(v: Any) -> str:
-        text = format_value(v)
-        css = {"yes": ' class="ok"', "NO": ' class="failed"'}.get(text, "")
-        return f"<td{css}>{html.escape(text)}</td>"
-
-    body = "".join("<tr>" + "".join(cell(r.get(c, "")) for c in columns) + "</tr>"
+    body = "".join("<tr>" + "".join(_cell(r.get(c, "")) for c in columns) + "</tr>"
                    for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _turned_table(columns: Sequence[str], rows: Sequence[dict[str, Any]]) -> str:
+    """``rows`` with one table row per column: the first column's values head the table."""
+    first, rest = columns[0], columns[1:]
+    head = f"<th>{html.escape(first)}</th>" + "".join(
+        f"<th>{html.escape(format_value(r.get(first, '')))}</th>" for r in rows)
+    body = "".join(f"<tr><th>{html.escape(c)}</th>" + "".join(_cell(r.get(c, "")) for r in rows)
+                   + "</tr>" for c in rest)
     return f"<table><tr>{head}</tr>{body}</table>"
 
 

@@ -66,3 +66,18 @@ def test_unwritable_out_is_a_one_line_error(tmp_path):
     assert proc.returncode == 2
     assert "--out" in proc.stderr and str(blocker) in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_wide_table_of_few_rows_is_turned_and_a_long_one_is_not():
+    wide = [{"relation": name, **{f"field_{k}": k + j for k in range(12)}}
+            for j, name in enumerate(("beside", "on_top"))]
+    html = demo._table(wide)
+    rows = html.split("<tr>")[1:]
+    assert len(rows) == 1 + 12  # a heading row, then one row per field
+    assert "<th>beside</th><th>on_top</th>" in rows[0]
+    assert rows[1].startswith("<th>field_0</th><td>0</td><td>1</td>")
+    long = [{"seed": j, **{f"field_{k}": k for k in range(12)}} for j in range(10)]
+    assert len(demo._table(long).split("<tr>")[1:]) == 1 + 10  # one row per item
+    narrow = [{"seed": 0, "error_mm": 1.0}]
+    assert demo._table(narrow) == ("<table><tr><th>seed</th><th>error_mm</th></tr>"
+                                   "<tr><td>0</td><td>1.000</td></tr></table>")
