@@ -130,10 +130,15 @@ def _table(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def _turned_table(columns: Sequence[str], rows: Sequence[dict[str, Any]]) -> str:
-    """``rows`` with one table row per column: the first column's values head the table."""
-    first, rest = columns[0], columns[1:]
-    head = f"<th>{html.escape(first)}</th>" + "".join(
-        f"<th>{html.escape(format_value(r.get(first, '')))}</th>" for r in rows)
+    """``rows`` with one table row per column: the first column's values head the table
+    (one row: every column is a row under "field / value")."""
+    if len(rows) == 1:
+        head = "<th>field</th><th>value</th>"
+        rest = columns
+    else:
+        first, rest = columns[0], columns[1:]
+        head = f"<th>{html.escape(first)}</th>" + "".join(
+            f"<th>{html.escape(format_value(r.get(first, '')))}</th>" for r in rows)
     body = "".join(f"<tr><th>{html.escape(c)}</th>" + "".join(_cell(r.get(c, "")) for r in rows)
                    + "</tr>" for c in rest)
     return f"<table><tr>{head}</tr>{body}</table>"

@@ -76,6 +76,9 @@ def test_a_wide_table_of_few_rows_is_turned_and_a_long_one_is_not():
     assert len(rows) == 1 + 12  # a heading row, then one row per field
     assert "<th>beside</th><th>on_top</th>" in rows[0]
     assert rows[1].startswith("<th>field_0</th><td>0</td><td>1</td>")
+    one = demo._table(wide[:1]).split("<tr>")[1:]
+    assert one[0] == "<th>field</th><th>value</th></tr>" and len(one) == 1 + 13
+    assert one[1] == "<th>relation</th><td>beside</td></tr>"
     long = [{"seed": j, **{f"field_{k}": k for k in range(12)}} for j in range(10)]
     assert len(demo._table(long).split("<tr>")[1:]) == 1 + 10  # one row per item
     narrow = [{"seed": 0, "error_mm": 1.0}]
