@@ -1,7 +1,8 @@
-"""The vision's numba kernels, compiled once per installation and announced.
+"""The vision's numba kernels, compiled once per machine and announced.
 
 numba compiles a kernel at its first call and keeps the machine code on disk
-(``cache=True``, next to the kernels in ``__pycache__`` or in numba's user-wide cache).
+(in one folder per user, found again from any clone or installation of the same code:
+:mod:`kiel_drake.vision.kernel_cache`).
 The first extraction and recognition on a machine compile some fifty kernels: about a
 minute and a half of CPU on a 2-core machine, where every later process loads them in
 about a second.
@@ -86,7 +87,7 @@ def compile_once(cache_dir: Path, stamp: str, compile_all: Callable[[], None], *
     with _locked(lock, lambda: log(f"waiting for another process compiling the {what}")):
         if marker.is_file():
             return False
-        log(f"compiling the {what} with numba (once per installation, about a minute; "
+        log(f"compiling the {what} with numba (once per machine and version, about a minute; "
             f"cached in {cache_dir})")
         start = time.perf_counter()
         compile_all()

@@ -57,9 +57,10 @@ the polygon in :func:`polished_polygons` is the C library's ``hypot``, as numpy'
 that can only matter when the distance ties with its limit.) The tests check every kernel
 against its numpy twin.
 
-Compiled on first use with ``cache=True`` (numba keeps the machine code next to this file
-in ``__pycache__``, or in its user-wide cache directory when that is not writable); when
-no cache directory is writable at all the kernels are compiled in memory in every process.
+Compiled on first use and kept on disk by :func:`kiel_drake.vision.kernel_cache.jit`
+(one folder per user, found again from any clone; numba's own cache folders when that one
+is not writable); when no cache directory is writable at all the kernels are compiled in
+memory in every process.
 Importing this module imports numba; :mod:`kiel_drake.vision.contours` imports it only
 when a kernel is first needed, and uses its numpy versions when numba cannot be imported.
 
@@ -70,10 +71,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import types
 from numba.extending import intrinsic
+
+from kiel_drake.vision.kernel_cache import jit
 
 __all__ = [
     "turn_parts", "rolled_boundaries", "indices_of", "deviations", "pruned_vertices",
@@ -85,26 +87,15 @@ __all__ = [
 ]
 
 
-def _jit(fn):
-    """``numba.njit`` with an on-disk cache when a writable cache directory exists.
-
-    numba looks for a cache directory when the function is decorated and raises
-    RuntimeError when it finds none: then the function is compiled in memory only.
-    """
-    try:
-        return numba.njit(cache=True, nogil=True)(fn)
-    except RuntimeError:  # numba found no writable cache directory
-        return numba.njit(cache=False, nogil=True)(fn)
+#: ``numba.njit(cache=True, nogil=True)``, kept where any clone finds it again
+#: (:mod:`kiel_drake.vision.kernel_cache`).
+_jit = jit
 
 
-def _jit_sum(fn):
-    """:func:`_jit` with LLVM allowed to reassociate the floating-point operations of
-    ``fn`` (and only those: ``fastmath={"reassoc"}``), so that a sum is vectorised: for
-    loops whose only chained operation is a float64 sum (its order then differs)."""
-    try:
-        return numba.njit(cache=True, nogil=True, fastmath={"reassoc"})(fn)
-    except RuntimeError:  # numba found no writable cache directory
-        return numba.njit(cache=False, nogil=True, fastmath={"reassoc"})(fn)
+#: :func:`_jit` with LLVM allowed to reassociate the floating-point operations of a
+#: function (and only those: ``fastmath={"reassoc"}``), so that a sum is vectorised: for
+#: loops whose only chained operation is a float64 sum (its order then differs).
+_jit_sum = jit(fastmath={"reassoc"})
 
 
 # --------------------------------------------------------------------------- segmentation

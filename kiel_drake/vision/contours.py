@@ -139,7 +139,7 @@ def _compiled() -> ModuleType | None:
         from kiel_drake.vision.compiled import ensure_compiled
     except ImportError:  # numba missing or unusable: the numpy versions run
         return None
-    ensure_compiled(contour_kernels, _warm_up)  # compiled once per installation, announced
+    ensure_compiled(contour_kernels, _warm_up)  # compiled once per machine, announced
     return contour_kernels
 
 

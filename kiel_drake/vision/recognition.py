@@ -1053,7 +1053,7 @@ def _compiled() -> ModuleType | None:
         from kiel_drake.vision.compiled import ensure_compiled
     except ImportError:  # numba missing or unusable: the numpy version runs
         return None
-    ensure_compiled(recognition_kernels, _warm_up)  # compiled once per installation
+    ensure_compiled(recognition_kernels, _warm_up)  # compiled once per machine
     return recognition_kernels
 
 

@@ -35,6 +35,8 @@ import math
 import numba
 import numpy as np
 
+from kiel_drake.vision.kernel_cache import jit
+
 __all__ = ["refine_rotations"]
 
 _CELL_SPACINGS = 3.0
@@ -43,16 +45,9 @@ _MAX_STEP = 0.05
 """Largest rotation step (rad) of one Gauss–Newton iteration, as the numpy version."""
 
 
-def _jit(fn):
-    """``numba.njit`` with an on-disk cache when a writable cache directory exists.
-
-    numba looks for a cache directory when the function is decorated and raises
-    RuntimeError when it finds none: then the function is compiled in memory only.
-    """
-    try:
-        return numba.njit(cache=True, nogil=True)(fn)
-    except RuntimeError:  # numba found no writable cache directory
-        return numba.njit(cache=False, nogil=True)(fn)
+#: ``numba.njit(cache=True, nogil=True)``, kept where any clone finds it again
+#: (:mod:`kiel_drake.vision.kernel_cache`).
+_jit = jit
 
 
 def _inline(fn):

@@ -55,8 +55,8 @@ numpy, measured side by side on a shared 2-core machine: the
 numpy version is a few hundred small array operations, whose per-call overhead (about 1 µs
 each) was most of the time, and no rearrangement of them came near the 0.2 ms target. The
 loops therefore live in :mod:`kiel_drake.vision.turning_kernels`, compiled by numba
-(``cache=True``: the machine code is kept on disk, next to the module or in numba's
-user-wide cache directory, and compiled in memory when neither is writable). Compiling
+(kept on disk by :mod:`kiel_drake.vision.kernel_cache`, one folder per user, and
+compiled in memory when nothing is writable). Compiling
 them took 18–22 s once on that machine under load (loading them from the cache then
 takes about 1.5 s per process, a quarter of it importing numba); numba is imported only
 when a turning function is first computed. The m·n events
@@ -270,7 +270,7 @@ def _compiled() -> ModuleType | None:
         from kiel_drake.vision.compiled import ensure_compiled
     except ImportError:  # numba missing or unusable: the numpy versions run
         return None
-    ensure_compiled(turning_kernels, _warm_up)  # compiled once per installation, announced
+    ensure_compiled(turning_kernels, _warm_up)  # compiled once per machine, announced
     return turning_kernels
 
 

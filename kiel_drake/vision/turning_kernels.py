@@ -14,9 +14,10 @@ one call (with the input checks of ``turning_function``; what fails them is left
 The tests check every kernel against its numpy twin (the batch against
 ``turning_function``).
 
-Compiled on first use with ``cache=True`` (numba keeps the machine code next to this file
-in ``__pycache__``, or in its user-wide cache directory when that is not writable); when
-no cache directory is writable at all the kernels are compiled in memory in every process.
+Compiled on first use and kept on disk by :func:`kiel_drake.vision.kernel_cache.jit`
+(one folder per user, found again from any clone; numba's own cache folders when that one
+is not writable); when no cache directory is writable at all the kernels are compiled in
+memory in every process.
 Importing this module imports numba; :mod:`kiel_drake.vision.turning` imports it only when
 a kernel is first needed, and uses its numpy versions when numba cannot be imported.
 
@@ -27,8 +28,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from kiel_drake.vision.kernel_cache import jit
 
 __all__ = ["turning_parts", "turning_parts_batch", "first_intersection", "event_keys", "sort_keys",
            "distance_from_events", "distance"]
@@ -36,16 +38,9 @@ __all__ = ["turning_parts", "turning_parts_batch", "first_intersection", "event_
 TWO_PI = 2.0 * np.pi
 
 
-def _jit(fn):
-    """``numba.njit`` with an on-disk cache when a writable cache directory exists.
-
-    numba looks for a cache directory when the function is decorated and raises
-    RuntimeError when it finds none: then the function is compiled in memory only.
-    """
-    try:
-        return numba.njit(cache=True, nogil=True)(fn)
-    except RuntimeError:  # numba found no writable cache directory
-        return numba.njit(cache=False, nogil=True)(fn)
+#: ``numba.njit(cache=True, nogil=True)``, kept where any clone finds it again
+#: (:mod:`kiel_drake.vision.kernel_cache`).
+_jit = jit
 
 
 @_jit

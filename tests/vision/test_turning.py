@@ -607,27 +607,3 @@ def test_numpy_versions_run_without_numba(monkeypatch):
     np.testing.assert_allclose(turning_function(a).angles, fast_tf.angles, atol=1e-12)
     with pytest.raises(ValueError, match="intersect"):
         clean_polygon([[0, 0], [2, 2], [2, 0], [0, 2]])
-
-
-def test_kernels_compile_without_a_cache_directory(monkeypatch):
-    """numba raises RuntimeError at decoration when no cache directory is writable."""
-    import numba
-
-    from kiel_drake.vision import turning_kernels
-
-    calls = []
-    real = numba.njit
-
-    def njit(**options):
-        calls.append(options["cache"])
-        if options["cache"]:
-            raise RuntimeError("cannot cache function 'f': no locator available")
-        return real(**options)
-
-    monkeypatch.setattr(turning_kernels.numba, "njit", njit)
-
-    def twice(x):
-        return 2.0 * x
-
-    compiled = turning_kernels._jit(twice)
-    assert calls == [True, False] and compiled(1.5) == 3.0
