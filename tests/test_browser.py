@@ -15,10 +15,12 @@ pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="Chromium is not installed (.ci/run installs Debian's chromium)")
 
 
-def _chromium(*args: str) -> subprocess.CompletedProcess:
+def _chromium(*args: str, virtual_time_ms: int | None = 8000) -> subprocess.CompletedProcess:
+    """Headless Chromium on a page; ``virtual_time_ms`` None: no virtual-time budget."""
+    budget = [] if virtual_time_ms is None else [f"--virtual-time-budget={virtual_time_ms}"]
     with tempfile.TemporaryDirectory() as profile:
         return subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, "--enable-logging=stderr", "--v=0",
-                               "--virtual-time-budget=8000", "--window-size=1200,800",
+                               *budget, "--window-size=1200,800",
                                f"--user-data-dir={profile}", *args],
                               capture_output=True, text=True, timeout=120)
 
@@ -88,7 +90,11 @@ def test_recording_screenshot_is_not_the_empty_viewer(site, empty_recording, tmp
     for name, page in (("scene", site / "pick_place" / "recording.html"),
                        ("empty", empty_recording)):
         shot = tmp_path / f"{name}.png"
-        _chromium(f"--screenshot={shot}", page.as_uri())
+        # No virtual-time budget: under one, Chromium plays the recording's animation frame
+        # by frame in SwiftShader before the shot (4.4-6.3 s per shot, budgets 100-8000 ms);
+        # without one the shot is taken once the page has drawn its first frame (2.0-3.1 s,
+        # the whole scene drawn in 5 of 5 shots with both cores busy).
+        _chromium(f"--screenshot={shot}", page.as_uri(), virtual_time_ms=None)
         shots.append(np.asarray(Image.open(shot).convert("L"), dtype=float))
     assert shots[0].shape == shots[1].shape
     changed = np.abs(shots[0] - shots[1]) > 25

@@ -143,10 +143,11 @@ def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head):
     _, rows = read_results(tmp_path / "a" / "evaluate_pick_place" / "results.csv")
     assert sorted(r["seed"] for r in rows) == [3, 4]
     assert all(r["success"] and r["worker"] != "local" for r in rows)
-    local = subprocess.run(
-        [sys.executable, "-m", "kiel_drake.cli", "evaluate", "pick-place", "--workers", "1",
-         "--trials", "2", "--seed", "3", "--out", str(tmp_path / "b"), *small],
-        capture_output=True, text=True, timeout=600)
-    assert local.returncode == 0, local.stderr[-2000:]
+    # the reference: the same command in this process, without Ray (a second interpreter
+    # would only import Drake again)
+    from kiel_drake.cli import main
+
+    assert main(["evaluate", "pick-place", "--workers", "1", "--trials", "2", "--seed", "3",
+                 "--out", str(tmp_path / "b"), *small]) == 0
     _, reference = read_results(tmp_path / "b" / "evaluate_pick_place" / "results.csv")
     assert _comparable(sorted(rows, key=lambda r: r["seed"])) == _comparable(reference)
