@@ -21,6 +21,27 @@ def small_table_scenario():
     return scenario
 
 
+@pytest.fixture(scope="session")
+def fridge_ik():
+    """The fridge arm's IK mixture as the behaviour trains it (3000 samples, 8 slices, 30
+    centres): fitted once per worker for the three modules that use it (test_fridge,
+    test_navigation_systems, test_fridge_loop: one xdist group, below). Read-only."""
+    from kiel_drake.behaviors.fridge import ik
+    from kiel_drake.learning.ik_mixture import IKMixture
+
+    P, Q = ik.ik_samples(3000, seed=0)
+    return IKMixture.fit(P, Q, n_slices=8, n_centres=30)
+
+
+@pytest.fixture(scope="session")
+def fridge_rendered_hme():
+    """The HME trained on the rendered dot-sheet calibration (10 steps), once per worker for
+    test_navigation_systems and test_fridge_loop (rendering and training take 4-6 s)."""
+    from kiel_drake.behaviors.fridge import calibration
+
+    return calibration.train_reconstructor(calibration.record_calibration(n_steps=10))
+
+
 #: The slowest tests (node-id prefixes, by seconds of a run, most first), measured with
 #: --durations=0. They are collected first, so that pytest-xdist hands them out first and
 #: the short tests fill in behind them: no long test starts last while the other worker
@@ -47,17 +68,22 @@ SLOW_FIRST = (
 #: Modules run whole on one worker (an ``xdist_group`` each, honoured by ``--dist
 #: loadgroup``). Most have module-scoped fixtures that learn or build something costly
 #: (arrange's prepared knowledge 9-10 s, the spanner's learning 8-9 s, the fridge loop's
-#: knowledge 5-6 s, the browser's site 5-8 s, the wheel 1 s, the navigation systems'
-#: networks 1 s): handed out one test at a time, a module's tests ran on both workers and
-#: each worker built its fixtures again. The two Ray modules share one group: two local
-#: Ray clusters at once, one per worker, would only contend for the two cores.
+#: knowledge 5-6 s, the browser's site 5-8 s, the wheel 1 s, the IK mixtures 1-3 s, the
+#: boundary loop 0.6 s): handed out one test at a time, a module's tests ran on both workers
+#: and each worker built its fixtures again. The three fridge modules share one group and
+#: the session fixtures above (the same IK mixture, the same rendered HME). The two Ray
+#: modules share one group: two local Ray clusters at once, one per worker, would only
+#: contend for the two cores.
 ONE_WORKER = {
     "tests/behaviors/test_arrange.py": "arrange",
-    "tests/behaviors/test_fridge_loop.py": "fridge_loop",
+    "tests/behaviors/test_fridge_loop.py": "fridge",
+    "tests/systems/test_navigation_systems.py": "fridge",
+    "tests/behaviors/test_fridge.py": "fridge",
     "tests/test_browser.py": "browser",
     "tests/behaviors/test_spanner.py": "spanner",
     "tests/test_packaging.py": "packaging",
-    "tests/systems/test_navigation_systems.py": "navigation_systems",
+    "tests/learning/test_ik_mixture.py": "ik_mixture",
+    "tests/behaviors/test_boundary_loop.py": "boundary_loop",
     "tests/evaluation/test_evaluation_ray.py": "ray",
     "tests/learning/test_parallel_training.py": "ray",
 }

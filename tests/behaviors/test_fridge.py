@@ -19,9 +19,8 @@ from kiel_drake.vision.calibration_dots import detect_dots, find_marker, grid_in
 
 
 @pytest.fixture(scope="module")
-def mixture():
-    P, Q = ik.ik_samples(3000, seed=0)
-    return IKMixture.fit(P, Q, n_slices=8, n_centres=30)
+def mixture(fridge_ik):
+    return fridge_ik  # tests/conftest.py: fitted once for the fridge modules
 
 
 @pytest.fixture(scope="module")

@@ -13,26 +13,17 @@ import numpy as np
 import pytest
 
 from kiel_drake.behaviors import fridge
-from kiel_drake.behaviors.fridge import calibration, entry, ik, scene
+from kiel_drake.behaviors.fridge import entry, ik, scene
 from kiel_drake.behaviors.fridge.figures import FIGURE_FILES
-from kiel_drake.learning.hme import HMEReconstructor
-from kiel_drake.learning.ik_mixture import IKMixture
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "fridge_three_obstacles.yaml"
 SHORT = ["navigation.max_time=5.0", "camera_supersample=1"]
 
 
 @pytest.fixture(scope="module")
-def knowledge(tmp_path_factory):
-    # Shared within a session with tests/systems/test_navigation_systems.py (same training).
-    hme_file = tmp_path_factory.getbasetemp() / "fridge_rendered_hme.json"
-    if hme_file.is_file():
-        hme = HMEReconstructor.load(hme_file)
-    else:
-        hme = calibration.train_reconstructor(calibration.record_calibration(n_steps=10))
-        hme.save(hme_file)
-    P, Q = ik.ik_samples(3000, seed=0)
-    return fridge.FridgeKnowledge(hme=hme, ik=IKMixture.fit(P, Q, n_slices=8, n_centres=30))
+def knowledge(fridge_rendered_hme, fridge_ik):
+    # the HME and the IK mixture of tests/conftest.py, shared with the other fridge modules
+    return fridge.FridgeKnowledge(hme=fridge_rendered_hme, ik=fridge_ik)
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,6 @@ from pydrake.systems.primitives import ConstantVectorSource
 from kiel_drake.behaviors.fridge import calibration as fcal
 from kiel_drake.behaviors.fridge import ik as fik
 from kiel_drake.behaviors.fridge import objects, scene
-from kiel_drake.learning.hme import HMEReconstructor
-from kiel_drake.learning.ik_mixture import IKMixture
 from kiel_drake.planning.force_field import ForceField, Navigator
 from kiel_drake.robot.tool_point import tcp_position
 from kiel_drake.systems.navigation import (
@@ -36,9 +34,8 @@ BOUNDS = (fik.WORKSPACE_LO + 0.005, fik.WORKSPACE_HI - 0.005)
 
 
 @pytest.fixture(scope="module")
-def ik():
-    P, Q = fik.ik_samples(3000, seed=0)
-    return IKMixture.fit(P, Q, n_slices=8, n_centres=30)
+def ik(fridge_ik):
+    return fridge_ik  # tests/conftest.py: fitted once for the fridge modules
 
 
 def test_rbf_inverse_kinematics_matches_analytic(ik):
@@ -293,15 +290,10 @@ def _fixed(system, image):
 
 
 @pytest.fixture(scope="module")
-def rendered_hme(tmp_path_factory):
-    """The HME trained on the rendered dot-sheet calibration (shared within a test session
-    with tests/behaviors/test_fridge_loop.py through a file: training takes a while)."""
-    path = tmp_path_factory.getbasetemp() / "fridge_rendered_hme.json"
-    if path.is_file():
-        return HMEReconstructor.load(path)
-    hme = fcal.train_reconstructor(fcal.record_calibration(n_steps=10))
-    hme.save(path)
-    return hme
+def rendered_hme(fridge_rendered_hme):
+    """The HME trained on the rendered dot-sheet calibration (tests/conftest.py: trained
+    once for this module and tests/behaviors/test_fridge_loop.py)."""
+    return fridge_rendered_hme
 
 
 @pytest.fixture(scope="module")
