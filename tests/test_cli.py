@@ -18,7 +18,8 @@ def test_help_lists_behaviours_evaluations_and_benchmarks():
     # the command as a process: module entry point, exit code, output streams
     proc = _cli("--help")
     assert proc.returncode == 0
-    for word in ("pick-place", "evaluations", "benchmarks", "recognition-synthetic"):
+    for word in ("pick-place", "evaluations", "benchmarks", "recognition-synthetic", "model",
+                 "recognise"):
         assert word in proc.stdout
 
 
@@ -79,13 +80,14 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, message):
         assert not (out / folder).exists(), folder
 
 
-def test_out_is_checked_before_any_work(tmp_path):
+def test_out_is_checked_before_any_work(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    proc = _cli("run", "pick-place", "--out", str(blocker / "deeper" / "out"))
-    assert proc.returncode == 2 and "--out" in proc.stderr and "does not exist" in proc.stderr
-    proc = _cli("run", "pick-place", "--out", str(blocker))
-    assert proc.returncode == 2 and "not a folder" in proc.stderr
+    assert main(["run", "pick-place", "--out", str(blocker / "deeper" / "out")]) == 2
+    stderr = capsys.readouterr().err
+    assert "--out" in stderr and "does not exist" in stderr
+    assert main(["run", "pick-place", "--out", str(blocker)]) == 2
+    assert "not a folder" in capsys.readouterr().err
 
 
 def test_benchmark_needing_an_extra_names_it(monkeypatch):

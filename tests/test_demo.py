@@ -1,13 +1,11 @@
 """The demo site: every behaviour's page from the registry's data; a failing behaviour is
 shown, the others still written, exit non-zero."""
 
-import subprocess
-import sys
-
 import numpy as np
 
 from kiel_drake import demo
 from kiel_drake.behaviors.description import Behaviour, Metric, RunOutcome, Target
+from kiel_drake.cli import main
 from kiel_drake.io import write_png
 
 
@@ -51,21 +49,21 @@ def test_failure_in_the_middle_still_writes_every_page(tmp_path):
     assert any("FAILED" in line and "the arm fell over" in line for line in lines)
 
 
-def test_only_unknown_behaviour_lists_the_known_ones(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "demo", "--only", "dance",
-                           "--out", str(tmp_path / "site")], capture_output=True, text=True)
-    assert proc.returncode == 2 and "unknown behaviour(s) dance (known: pick-place" in proc.stderr
+def test_only_unknown_behaviour_lists_the_known_ones(tmp_path, capsys):
+    # the command line's main in this process (the installed command runs as a process in
+    # tests/test_cli.py and tests/evaluation/test_evaluation_ray.py)
+    assert main(["demo", "--only", "dance", "--out", str(tmp_path / "site")]) == 2
+    assert "unknown behaviour(s) dance (known: pick-place" in capsys.readouterr().err
     assert not (tmp_path / "site").exists()
 
 
-def test_unwritable_out_is_a_one_line_error(tmp_path):
+def test_unwritable_out_is_a_one_line_error(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "demo", "--no-record",
-                           "--out", str(blocker / "site")], capture_output=True, text=True)
-    assert proc.returncode == 2
-    assert "--out" in proc.stderr and str(blocker) in proc.stderr
-    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert main(["demo", "--no-record", "--out", str(blocker / "site")]) == 2
+    stderr = capsys.readouterr().err
+    assert "--out" in stderr and str(blocker) in stderr
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
 
 
 def test_a_wide_table_of_few_rows_is_turned_and_a_long_one_is_not():

@@ -183,8 +183,9 @@ def test_the_installed_command_line(files, tmp_path):
         return subprocess.run([sys.executable, "-m", "kiel_drake.cli", *args],
                               capture_output=True, text=True, timeout=300)
 
-    proc = cli("--help")
-    assert proc.returncode == 0 and "model" in proc.stdout and "recognise" in proc.stdout
+    # (the top-level help lists both commands: tests/test_cli.py)
+    proc = cli("recognise", "--help")
+    assert proc.returncode == 0 and "--library" in proc.stdout and "IMAGE" in proc.stdout
     proc = cli("model", "add", "pentagon", files["pentagon"], "--library", str(lib))
     assert proc.returncode == 0, proc.stderr
     proc = cli("recognise", files["text"], "--library", str(lib))

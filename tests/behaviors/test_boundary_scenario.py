@@ -1,8 +1,6 @@
 """The boundary scenario: defaults, layering, an example file, random scenes, and bad
 scenarios refused in one line naming the field, before any simulation."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +13,7 @@ from kiel_drake.behaviors.boundary import (
     scene_problem,
 )
 from kiel_drake.behaviors.boundary.layout import smallest_gap
+from kiel_drake.cli import main
 from kiel_drake.planning.polygons import points_in_polygon
 from kiel_drake.robot.station import ScenarioError
 
@@ -112,16 +111,17 @@ def test_a_selection_out_of_reach_is_refused(tmp_path):
         load_boundary_scenario(_bad_file(tmp_path, far))
 
 
-def test_the_command_line_refuses_a_bad_scenario_before_any_work(tmp_path):
+def test_the_command_line_refuses_a_bad_scenario_before_any_work(tmp_path, capsys):
+    # the command line's main in this process (the installed command runs as a process in
+    # tests/test_cli.py and tests/evaluation/test_evaluation_ray.py)
     bad = _bad_file(tmp_path, _ONE.format(rule="combined", objects="  - {name: a, shape: arch, "
                                           "pose: [0.88, 0, 0]}"))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "run", "boundary",
-                           "--scenario", str(bad), "--out", str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode == 2, proc.stderr
-    assert "field 'scenes[0].objects[0].pose'" in proc.stderr
-    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    code = main(["run", "boundary", "--scenario", str(bad), "--out", str(out)])
+    stderr = capsys.readouterr().err
+    assert code == 2, stderr
+    assert "field 'scenes[0].objects[0].pose'" in stderr
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
     assert not out.exists()
 
 
@@ -153,11 +153,11 @@ def test_random_ranges_without_a_valid_scene_are_refused(scenario):
         random_scene(tight, 1)
 
 
-def test_evaluate_refuses_a_bad_override_before_any_work(tmp_path):
+def test_evaluate_refuses_a_bad_override_before_any_work(tmp_path, capsys):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "kiel_drake.cli", "evaluate", "boundary",
-                           "--set", "random.shapes=[arch, teapot]", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode == 2, proc.stderr
-    assert "field 'random.shapes[1]': unknown shape 'teapot'" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
+    code = main(["evaluate", "boundary", "--set", "random.shapes=[arch, teapot]", "--out",
+                 str(out)])
+    stderr = capsys.readouterr().err
+    assert code == 2, stderr
+    assert "field 'random.shapes[1]': unknown shape 'teapot'" in stderr
+    assert len(stderr.strip().splitlines()) == 1 and not out.exists()
