@@ -42,7 +42,9 @@ __all__ = ["jit", "cache_root"]
 
 def cache_root() -> Path:
     """The folder the vision's kernels are cached under (per user)."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    if not os.path.isabs(base):  # unset, empty or relative: ignored, as the XDG spec says
+        base = str(Path.home() / ".cache")
     return Path(base) / "kiel_drake" / "numba"
 
 
@@ -76,7 +78,10 @@ def _kernel_cache_class() -> type | None:
         def from_function(cls, py_func: Callable, py_file: str):
             if config.CACHE_DIR:  # the user's NUMBA_CACHE_DIR wins, as numba documents
                 return None
-            return super().from_function(py_func, py_file)
+            try:  # (no home folder: numba's own locations are tried next)
+                return super().from_function(py_func, py_file)
+            except (RuntimeError, OSError):
+                return None
 
     class KernelCacheImpl(caching.CompileResultCacheImpl):
         _locator_classes = [KernelLocator, *caching.CompileResultCacheImpl._locator_classes]

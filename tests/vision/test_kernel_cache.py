@@ -115,3 +115,11 @@ def test_kernels_compile_in_memory_where_nothing_can_be_written(monkeypatch):
     monkeypatch.setattr(kernel_cache, "_KERNEL_CACHE", None)
     monkeypatch.setattr(kernel_cache.numba, "njit", njit)
     assert kernel_cache.jit(twice)(1.5) == 3.0 and calls == [True, False]
+
+
+def test_a_relative_cache_home_is_ignored(monkeypatch, tmp_path):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/cache")
+    assert kernel_cache.cache_root() == tmp_path / ".cache" / "kiel_drake" / "numba"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert kernel_cache.cache_root() == tmp_path / "xdg" / "kiel_drake" / "numba"
