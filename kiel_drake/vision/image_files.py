@@ -2,8 +2,8 @@
 
 Used by ``kiel-drake model add`` and ``kiel-drake recognise``; the arrays go to
 :mod:`kiel_drake.vision.image_recognition`. OpenCV does the decoding (``cv2.imdecode``);
-this module only turns its failures into errors that name the file, and OpenCV's BGR
-order into RGB.
+this module only turns its failures into errors that name the file (with OpenCV's own log
+silenced while it decodes), and OpenCV's BGR order into RGB.
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
         raise ValueError(f"{path}: cannot read ({err.strerror or err})") from None
     if data.size == 0:
         raise ValueError(f"{path}: empty file, not an image")
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    image = _decode_quietly(data)
     if image is None:
-        raise ValueError(f"{path}: not an image file (expected PNG or JPEG)")
+        raise ValueError(f"{path}: not an image file, or a damaged one (expected PNG or JPEG)")
     if image.size == 0:
         raise ValueError(f"{path}: empty image (no pixels)")
     if image.ndim == 3 and image.shape[2] == 3:
@@ -61,3 +61,18 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
         raise ValueError(f"{path}: unsupported pixel type {image.dtype} (expected 8 or 16 "
                          "bits per channel)")
     return image
+
+
+def _decode_quietly(data: np.ndarray) -> np.ndarray | None:
+    """``cv2.imdecode`` with OpenCV's own log silenced: a damaged file (a PNG signature
+    followed by garbage) made it print ``[ERROR:0@0.7] global grfmt_png.cpp ...`` on stderr
+    before the one-line error this module raises."""
+    logging = getattr(getattr(cv2, "utils", None), "logging", None)
+    if logging is None:  # pragma: no cover - an OpenCV build without cv2.utils.logging
+        return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    previous = logging.getLogLevel()
+    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    try:
+        return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    finally:
+        logging.setLogLevel(previous)

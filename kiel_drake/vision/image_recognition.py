@@ -58,6 +58,7 @@ import cv2
 import numpy as np
 
 from kiel_drake.vision.contours import FlatObject, extract_objects
+from kiel_drake.vision.images import MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE, check_image_size
 from kiel_drake.vision.recognition import (
     ModelLibrary,
     ObjectModel,
@@ -295,6 +296,7 @@ def segment(
         With the parts (possibly none), the threshold and polarity used.
     """
     grey = as_grey(image)
+    check_image_size(grey)  # the user's image, before the margin added below
     threshold = _check_threshold(threshold)
     polarity = _check_polarity(polarity)
     h, w = grey.shape
@@ -326,7 +328,8 @@ def segment(
         prepared = np.round((np.clip(work, low, threshold + CLIP) - low) * _STRETCH)
         prepared = prepared.astype(np.uint8)  # 0 .. 2 CLIP · stretch = 128
         background = int(round(2.0 * CLIP * _STRETCH)) if dark else 0
-    pad = int(np.ceil(0.25 * max(h, w))) + 2
+    parts = int(np.count_nonzero(below if dark else ~below))
+    pad = _margin(h, w, parts)
     padded = cv2.copyMakeBorder(prepared, pad, pad, pad, pad, cv2.BORDER_CONSTANT,
                                 value=background)
     found = extract_objects(padded, polarity="dark" if dark else "bright", min_area=min_area,
@@ -342,6 +345,30 @@ def segment(
             o, polygon=o.polygon - shift, centroid=o.centroid - shift, contour=contour,
             boundary=o.boundary - shift, whole=whole))
     return dataclasses.replace(result, objects=objects)
+
+
+def _margin(h: int, w: int, parts: int) -> int:
+    """The background margin (px a side) around an image for the extractor, whose table
+    level is the padded image's median (``background_size=0``): a quarter of the longer
+    side, which leaves the background at least 5/9 of the pixels whatever the parts cover;
+    where that would pass the size limit (a photo of 8 Mpx or more), the least margin that
+    still leaves the background 3/5 of the pixels (the parts cover ``parts`` pixels)."""
+    pad = int(np.ceil(0.25 * max(h, w))) + 2
+    if (h + 2 * pad) * (w + 2 * pad) <= MAX_IMAGE_PIXELS and max(h, w) + 2 * pad <= \
+            MAX_IMAGE_SIDE:
+        return pad
+    need = 2.5 * parts  # padded pixels for the parts to be at most 2/5 of them
+    # (h + 2p)(w + 2p) >= need: the positive root of 4p² + 2(h + w)p + hw - need = 0
+    root = (-(h + w) + np.sqrt((h + w) ** 2 - 4.0 * (h * w - need))) / 4.0
+    pad = max(2, int(np.ceil(root)) + 2)
+    if (h + 2 * pad) * (w + 2 * pad) > MAX_IMAGE_PIXELS or max(h, w) + 2 * pad > \
+            MAX_IMAGE_SIDE:
+        raise ValueError(
+            f"image is {h} × {w} pixels and the parts cover {100.0 * parts / (h * w):.0f} % "
+            f"of it: with the background margin the segmentation needs it passes the limit "
+            f"of {MAX_IMAGE_PIXELS} pixels (kiel_drake.vision.images.MAX_IMAGE_PIXELS); "
+            "scale it down first")
+    return pad
 
 
 def find_objects(image: Any, *, threshold: float | None = None, polarity: str = "auto",

@@ -376,6 +376,31 @@ def test_read_image_bad_files(tmp_path):
         assert str(tmp_path) in str(err.value)
 
 
+def test_a_damaged_png_is_refused_without_opencvs_own_log(tmp_path, capfd):
+    # a PNG signature followed by garbage: OpenCV's decoder logged "[ERROR:0@0.7] global
+    # grfmt_png.cpp ..." on the process's stderr before the error
+    (tmp_path / "damaged.png").write_bytes(b"\x89PNG\r\n\x1a\nthe rest is not a PNG")
+    with pytest.raises(ValueError, match="not an image file, or a damaged one"):
+        read_image(tmp_path / "damaged.png")
+    assert capfd.readouterr().err == ""
+
+
+def test_a_photo_of_8_megapixels_is_segmented_and_a_larger_image_refused_by_its_size():
+    # a quarter-side margin around 2600 x 3300 would pass the 16.8 Mpx limit: the margin is
+    # then the least one that leaves the background most of the pixels
+    h, w = 2600, 3300
+    img = np.full((h, w), 210, np.uint8)
+    corners = np.array([[900, 700], [2300, 800], [2100, 1900], [1300, 1800], [1000, 1500]])
+    cv2.fillPoly(img, [corners.astype(np.int32)], 50)
+    big = model_from_image("photo", img)
+    small = model_from_image("small", cv2.resize(img, (w // 5, h // 5),
+                                                 interpolation=cv2.INTER_AREA))
+    assert len(big.polygon) == 5
+    assert turning_distance(big.polygon, small.polygon).distance < 0.02
+    with pytest.raises(ValueError, match=r"image is 4097 × 4097 = 16785409 pixels"):
+        segment(np.zeros((4097, 4097), np.uint8))
+
+
 # ---------------------------------------------------------------- library files
 def test_library_round_trip_keeps_spreads_and_acceptance(library, tmp_path):
     path = tmp_path / "models.json"
