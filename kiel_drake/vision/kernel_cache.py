@@ -17,6 +17,10 @@ from any folder. This is safe because numba checks every entry before loading it
 - each entry is keyed by the signature and by the machine (CPU name and features), and
   the index by the numba and Python versions.
 
+Two checkouts whose kernel sources differ, used in turn, overwrite each other's entries
+in the one folder: each compiles again when it next runs (correct, only slower; the
+compile is then not announced, since :mod:`kiel_drake.vision.compiled` finds its stamp).
+
 The folder is tried first; when it cannot be written (a read-only home, a sandbox),
 numba's own locations are tried as before (``NUMBA_CACHE_DIR``, ``__pycache__``, numba's
 user-wide folder), and with none of them writable the kernel is compiled in memory only.
