@@ -5,6 +5,13 @@ import os
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# One BLAS thread per process. The suite runs a process per core (pytest-xdist), and the
+# notebook kernels, command-line subprocesses and Ray workers it starts inherit this
+# environment. OpenBLAS's threads spin while they wait for work: on this 2-core machine 400
+# products of 300x300 matrices took 0.22 s in one process with two threads, 1.54 s in each
+# of two such processes side by side, and 0.40 s in each with one thread. Set here, before
+# anything in the worker imports numpy; a value the user set wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 @pytest.fixture
