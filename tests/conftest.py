@@ -5,13 +5,17 @@ import os
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# One BLAS thread per process. The suite runs a process per core (pytest-xdist), and the
-# notebook kernels, command-line subprocesses and Ray workers it starts inherit this
-# environment. OpenBLAS's threads spin while they wait for work: on this 2-core machine 400
-# products of 300x300 matrices took 0.22 s in one process with two threads, 1.54 s in each
-# of two such processes side by side, and 0.40 s in each with one thread. Set here, before
-# anything in the worker imports numpy; a value the user set wins.
+# One BLAS and one OpenCV thread per process. The suite runs a process per core
+# (pytest-xdist), and the notebook kernels, command-line subprocesses and Ray workers it
+# starts inherit this environment. Idle pool threads spin while they wait for work: on this
+# 2-core machine 400 products of 300x300 matrices took 0.22 s in one process with OpenBLAS's
+# two threads, 1.54 s in each of two such processes side by side, and 0.40 s in each with one
+# thread; 300 rounds of blur, edges, resizing and template matching on a 512² image 1.29 s
+# alone with OpenCV's two threads, 1.78 s in each of two, 1.32-1.39 s in each with one. (The
+# software renderer keeps its threads: one made a stereo pair 36 -> 48 ms next to a busy
+# process.) Set here, before anything in the worker imports numpy or cv2; a user's value wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
 
 
 @pytest.fixture
