@@ -8,6 +8,13 @@ local processes, or ``kiel_drake.evaluation.distributed.ray_map`` on Ray workers
 a cluster). Every job carries its own seed and is fitted by the same code, and the networks
 travel as their exact arrays (:meth:`RBFNetwork.to_dict`), so the fitted model is
 bit-identical whichever map ran it (tests/learning/test_parallel_training.py).
+
+:func:`process_map`'s workers each run BLAS on one thread (``threadpoolctl``). Forked from a
+process whose OpenBLAS had one thread per core, two workers' spinning BLAS threads took
+each other's cores: on this 2-core machine the fridge-sized HME fit took 0.48-0.69 s on two
+processes (0.21-0.29 s in one), the IK mixture's 0.23-0.50 s (0.05-0.07 s in one); with one
+BLAS thread a worker 0.26-0.30 s and 0.14-0.16 s. At these sizes forking and shipping the
+arrays still cost as much as the fits save.
 """
 
 from __future__ import annotations
@@ -46,10 +53,18 @@ def process_map(workers: int) -> MapFunction:
         if int(workers) == 1 or len(items) < 2:
             return serial_map(function, items)
         chunk = max(1, len(items) // (4 * int(workers)))
-        with ProcessPoolExecutor(max_workers=min(int(workers), len(items))) as pool:
+        with ProcessPoolExecutor(max_workers=min(int(workers), len(items)),
+                                 initializer=_one_blas_thread) as pool:
             return list(pool.map(function, items, chunksize=chunk))
 
     return run
+
+
+def _one_blas_thread() -> None:
+    """A pool worker's BLAS on one thread: the workers share the cores (module docstring)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
 
 
 def fit_job(job: FitJob) -> dict:

@@ -4,6 +4,10 @@ on a local Ray."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -77,3 +81,25 @@ def test_a_map_that_loses_jobs_is_an_error(arm):
         fit_networks(jobs, lambda f, items: serial_map(f, items[:1]))
     with pytest.raises(ValueError, match="workers must be at least 1"):
         process_map(0)
+
+
+_BLAS_THREADS = """
+from threadpoolctl import threadpool_info
+from kiel_drake.learning.parallel import process_map
+
+def blas_threads(_):
+    return max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+print(blas_threads(0), *process_map(2)(blas_threads, [0, 1]))
+"""
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: BLAS has one thread anyway")
+def test_process_map_workers_run_blas_on_one_thread():
+    # a fresh interpreter without the suite's OPENBLAS_NUM_THREADS=1 (tests/conftest.py)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "GOTO_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", _BLAS_THREADS], env=env, capture_output=True,
+                         text=True, timeout=120, check=True).stdout.split()
+    parent, *workers = (int(n) for n in out)
+    assert parent > 1 and workers == [1, 1]
