@@ -74,6 +74,12 @@ pixel grids; each can be seen in the code below):
   inserted too (the contour then reaches into the inner corners of a notch); for the
   length rule, the deepest point of an edge that cuts an object corner is moved out onto
   the corner and inserted (edges bridging gaps are left alone).
+* *corner restoration* (:func:`restore_corners`, area rule): the pixel moves cannot reach
+  into a sharp corner, and the refined contour cuts it off: the triangle block's 37° apex
+  by 3.5-7 px (seeds 3107-3135 of ``evaluate boundary``; the report's bound is 3 px). Where
+  two straight edges of the contour meet across such a chamfer, the chamfer is replaced by
+  the two edges' intersection, if the image shows object between the chamfer and that
+  point (a rounded corner shows background there and is kept).
 
 The segment test and the pruning use the background-relative jump also when
 ``jump="local"`` is chosen.
@@ -109,6 +115,7 @@ __all__ = [
     "dedupe_closed",
     "resample_closed",
     "refine_subpixel",
+    "restore_corners",
     "polygon_length",
     "polygon_signed_area",
     "orientation_sigma",
@@ -1020,6 +1027,17 @@ class SnakeStepper:
                     break
         return np.array(out, dtype=np.int64).reshape(-1, 2)
 
+    def _resting_points(self, pts: np.ndarray) -> int:
+        """How many of the pixel points ``pts`` have a refused (object) 8-neighbour."""
+        ij = np.rint(pts).astype(np.int64)
+        h, w = self._shape
+        touching = np.zeros(len(ij), bool)
+        for du, dv in _OFFSETS:
+            u = np.clip(ij[:, 0] + du, 0, w - 1)
+            v = np.clip(ij[:, 1] + dv, 0, h - 1)
+            touching |= ~self._passable[v, u]
+        return int(np.count_nonzero(touching))
+
     def result(self, refine: bool = True, min_area: float = 4.0) -> SnakeResult:
         """Package the current state as a :class:`SnakeResult`.
 
@@ -1037,7 +1055,9 @@ class SnakeStepper:
         if self.rule == "length" and len(distinct) > 3:
             distinct = self._prune_floating(distinct.astype(np.int64)).astype(float)
         area = abs(polygon_signed_area(distinct)) if len(distinct) >= 3 else 0.0
-        any_hit = bool(np.any(self.hits > 0))
+        # (points that slid round a smooth convex object to rest on it may never have had
+        # their best neighbour refused: resting against the object is meeting it too)
+        any_hit = bool(np.any(self.hits > 0)) or self._resting_points(distinct) >= 3
         found = self.has_object and len(distinct) >= 3 and area >= min_area and any_hit
         if found:
             msg = f"boundary found: {len(distinct)} points, area {area:.1f} px²"
@@ -1058,6 +1078,9 @@ class SnakeStepper:
                 threshold=self.threshold,
                 densify=True if self.rule == "area" else "outward",
             )
+            if self.rule == "area":
+                pts = restore_corners(self.image, pts, background=self.background,
+                                      threshold=self.threshold)
         return SnakeResult(
             points=pts,
             iterations=self.iteration,
@@ -1251,6 +1274,124 @@ def refine_subpixel(
         order = np.argsort(np.concatenate([np.arange(len(out)), cand[use] + 0.5]))
         out = np.vstack([out, moved[use]])[order]
     return out
+
+
+def _line_fit(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Total-least-squares line through ``pts``: centre, unit direction, rms residual."""
+    centre = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - centre)
+    direction = vt[0]
+    normal = np.array([-direction[1], direction[0]])
+    return centre, direction, float(np.sqrt(np.mean(((pts - centre) @ normal) ** 2)))
+
+
+def restore_corners(
+    image: np.ndarray,
+    points: np.ndarray,
+    background: float | None = None,
+    threshold: float = 20,
+    *,
+    epsilon: float = 1.0,
+    min_edge: float = 12.0,
+    trim: float = 2.0,
+    max_rms: float = 0.5,
+    max_gap: float = 16.0,
+    max_shift: float = 10.0,
+    min_turn_deg: float = 25.0,
+) -> np.ndarray:
+    """Corners the refined contour cut off, restored from the straight edges beside them
+    (not in the report; module docstring).
+
+    The contour is simplified (``cv2.approxPolyDP``, ``epsilon`` px). Two edges at least
+    ``min_edge`` px long, joined by shorter ones of at most ``max_gap`` px in all (the
+    chamfer) and turning by at least ``min_turn_deg``, get a total-least-squares line each
+    through their contour points (``trim`` px from their ends left out; rms residual at
+    most ``max_rms`` px, else the edge is not straight). Their intersection replaces the
+    contour points between the two fitted stretches when it lies within ``max_shift`` px of
+    them and, if it lies more than 2 px out, the image shows object between the chamfer
+    and it: some bilinear sample of ``|I - background|`` (despeckled, as
+    :func:`refine_subpixel` reads it) from 1.5 px beyond the chamfer to 0.5 px short of the
+    intersection reaches ``threshold``. On a rounded corner (a fillet) those samples are
+    background and the corner is kept. Returns the points with the corners restored (the
+    same array's copy when there is none). Hand-written around OpenCV and numpy.
+    """
+    img = _check_image(image)
+    pts = _as_polygon(points)
+    n = len(pts)
+    if n < 6:
+        return pts.copy()
+    if background is None:
+        ij = np.clip(np.rint(pts).astype(np.int64), 0, np.array(img.shape[::-1]) - 1)
+        background = float(np.median(img[ij[:, 1], ij[:, 0]]))
+    step = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
+    simple = cv2.approxPolyDP(pts.astype(np.float32).reshape(-1, 1, 2), float(epsilon), True)
+    vertex = sorted({int(np.argmin(np.linalg.norm(pts - v, axis=1)))
+                     for v in simple.reshape(-1, 2)})
+    m = len(vertex)
+    if m < 3:
+        return pts.copy()
+
+    def run(i0: int, i1: int) -> np.ndarray:  # contour indices from i0 to i1, forward
+        return (i0 + np.arange((i1 - i0) % n + 1)) % n
+
+    edges = [run(vertex[k], vertex[(k + 1) % m]) for k in range(m)]
+    lengths = [float(step[e[:-1]].sum()) for e in edges]
+    fits = {}
+    for k, e in enumerate(edges):
+        if lengths[k] < min_edge:
+            continue
+        along = np.concatenate([[0.0], np.cumsum(step[e[:-1]])])
+        inner = e[(along >= trim) & (along <= along[-1] - trim)]
+        if len(inner) >= 3:
+            centre, direction, rms = _line_fit(pts[inner])
+            if rms <= max_rms:
+                fits[k] = (inner, centre, direction)
+    straight = sorted(fits)
+    if len(straight) < 2:
+        return pts.copy()
+    sample = None
+    corners: list[tuple[np.ndarray, np.ndarray]] = []
+    for a, b in zip(straight, straight[1:] + straight[:1], strict=True):
+        gap = sum(lengths[(a + j) % m] for j in range(1, (b - a) % m))
+        if a == b or gap > max_gap:
+            continue
+        (inner_a, ca, da), (inner_b, cb, db) = fits[a], fits[b]
+        ea = pts[edges[a][-1]] - pts[edges[a][0]]
+        eb = pts[edges[b][-1]] - pts[edges[b][0]]
+        cos_turn = float(np.dot(ea, eb) / (np.linalg.norm(ea) * np.linalg.norm(eb)))
+        if np.degrees(np.arccos(np.clip(cos_turn, -1.0, 1.0))) < min_turn_deg:
+            continue
+        system = np.column_stack([da, -db])
+        if abs(np.linalg.det(system)) < 1e-6:
+            continue
+        corner = ca + np.linalg.solve(system, cb - ca)[0] * da
+        chamfer = run(int(inner_a[-1]), int(inner_b[0]))
+        nearest = pts[chamfer][np.argmin(np.linalg.norm(pts[chamfer] - corner, axis=1))]
+        shift = float(np.linalg.norm(corner - nearest))
+        if shift > max_shift:
+            continue
+        if shift > 2.0:  # a corner this far out must show in the image
+            if sample is None:
+                sample = _Refiner(img, float(background), float(threshold)).sample
+            ahead = (corner - nearest) / shift
+            t = np.arange(1.5, shift - 0.5 + 1e-9, 0.25)
+            if sample(nearest[None] + t[:, None] * ahead[None]).max() < threshold:
+                continue
+        corners.append((corner, chamfer))
+    if not corners:
+        return pts.copy()
+    drop = np.zeros(n, bool)
+    insert = {}
+    for corner, chamfer in corners:
+        drop[chamfer[1:-1]] = True
+        insert[int(chamfer[0])] = corner
+    out = []
+    for i in range(n):
+        if not drop[i]:
+            out.append(pts[i])
+        if i in insert:
+            out.append(insert[i])
+    return np.array(out)
 
 
 # ------------------------------------------------------------------- entry points

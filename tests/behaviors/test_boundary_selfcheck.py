@@ -51,3 +51,31 @@ def test_no_object_no_agreement():
     (mean, _), reason = contour_agreement(blank, result(scene.truth), "combined",
                                           scene.initial_points)
     assert mean == pytest.approx(np.inf) and reason.startswith("no object")
+
+
+def test_a_sharp_apex_is_restored_in_the_segmented_border_too():
+    # The blur rounds a 37° apex at the half level in the segmented reading as in the
+    # snake's: both restore it from the straight edges (vision/snake.py restore_corners), so
+    # a contour with the apex agrees and one that cuts it off by 4 px is refused.
+    import cv2
+
+    from kiel_drake.benchmarks.snake import draw_polygons
+    from kiel_drake.vision.snake import resample_closed
+
+    a, b = np.radians(-18.5), np.radians(18.5)
+    truth = np.array([[60.0, 100.0], [60 + 90 * np.cos(a), 100 + 90 * np.sin(a)],
+                      [60 + 90 * np.cos(b), 100 + 90 * np.sin(b)]])
+    image = cv2.GaussianBlur(draw_polygons([truth], shape=(200, 200)).astype(np.float32),
+                             (0, 0), 0.7).astype(np.uint8)
+    start = resample_closed(np.array([[20.0, 20.0], [180.0, 20.0], [180.0, 180.0],
+                                      [20.0, 180.0]]), 5.0)
+    border = segmented_boundary(image, truth, "combined", start=start)
+    assert hausdorff(border, truth) < 1.0
+    dense = resample_closed(truth, 1.0)
+    (_, worst), reason = contour_agreement(image, result(dense), "combined", start)
+    assert reason == "" and worst < 1.0
+    cut = np.vstack([[60 + 12 * np.cos(a), 100 + 12 * np.sin(a)], truth[1], truth[2],
+                     [60 + 12 * np.cos(b), 100 + 12 * np.sin(b)]])  # the apex 12 px in
+    (_, worst), reason = contour_agreement(image, result(resample_closed(cut, 1.0)),
+                                           "combined", start)
+    assert worst > 3.0 and reason.startswith("the contour disagrees")

@@ -32,6 +32,7 @@ from kiel_drake.vision.snake import (
     polygon_signed_area,
     refine_subpixel,
     resample_closed,
+    restore_corners,
     snake,
     triangle_areas,
 )
@@ -420,3 +421,79 @@ def test_length_rule_does_not_rest_on_a_corner_inside_the_hull():
     assert res.found
     assert mean_distance(res.points, hull.astype(float)) <= 1.0
     assert hausdorff(res.points, hull.astype(float)) <= 3.0
+
+
+# ------------------------------------------------------------ corner restoration
+
+
+def _triangle_37(angle_deg: float) -> np.ndarray:
+    """A triangle like the triangle block: a 37° apex, 90 px and 70 px legs."""
+    apex = np.array([0.0, 0.0])
+    a, b = np.radians(-18.5), np.radians(18.5)
+    pts = np.array([apex, apex + 90 * np.array([np.cos(a), np.sin(a)]),
+                    apex + 90 * np.array([np.cos(b), np.sin(b)])])
+    t = np.radians(angle_deg)
+    rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    return (pts - pts.mean(axis=0)) @ rot.T + [100.0, 100.0]
+
+
+def _rounded_square(radius: float, side: float = 70.0, angle_deg: float = 20.0) -> np.ndarray:
+    """A square of ``side`` px centred at (100, 100), turned by ``angle_deg``, its corners
+    rounded by ``radius``."""
+    arc = np.linspace(0.0, np.pi / 2, 40)
+    h = side / 2 - radius
+    pts = []
+    for cu, cv, a0 in [(h, -h, -np.pi / 2), (h, h, 0.0), (-h, h, np.pi / 2), (-h, -h, np.pi)]:
+        pts += list(zip(cu + radius * np.cos(a0 + arc), cv + radius * np.sin(a0 + arc),
+                        strict=True))
+    t = np.radians(angle_deg)
+    return np.array(pts) @ np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]]) + 100.0
+
+
+def _camera(polygon: np.ndarray, seed: int = 0) -> np.ndarray:
+    image = draw_polygons([polygon], shape=(200, 200), seed=seed).astype(np.float32)
+    return np.clip(cv2.GaussianBlur(image, (0, 0), 0.7), 0, 255).astype(np.uint8)
+
+
+_BORDER = resample_closed(np.array([[20.0, 20.0], [180.0, 20.0], [180.0, 180.0],
+                                    [20.0, 180.0]]), 5.0)
+
+
+@pytest.mark.parametrize("angle", [0.0, 33.0, 71.0, 150.0])
+def test_combined_snake_reaches_a_sharp_apex(angle):
+    # The pixel moves cannot enter the 37° apex: the refined contour cut it by 3.5-7 px in
+    # rendered boundary scenes; the two legs' intersection restores it.
+    truth = _triangle_37(angle)
+    image = _camera(truth, seed=int(angle))
+    result = combined_snake(image, _BORDER)
+    assert result.found
+    assert hausdorff(result.points, truth) <= 1.0
+    assert mean_distance(result.points, truth) <= 0.4
+
+
+@pytest.mark.parametrize("radius", [6.0, 9.0, 12.0])
+def test_rounded_corners_stay_round(radius):
+    # Between the chamfer and the straight edges' intersection a fillet shows background:
+    # squaring it would put the contour radius * (sqrt(2) - 1) px off the part.
+    truth = _rounded_square(radius)
+    for seed in range(3):
+        image = _camera(truth, seed=seed)
+        result = combined_snake(image, _BORDER)
+        # (the length phase's points slide round a smooth convex part without a refused
+        # best neighbour: resting on it counts as meeting its edge; it said "no edge")
+        assert result.found, result.message
+        assert hausdorff(result.points, truth) <= 1.0
+    squared = restore_corners(image, result.points, threshold=1e-3)  # (any grey is object)
+    if radius <= 9.0:  # what the image check prevents (a 12 px fillet's arc, 19 px, is
+        assert hausdorff(squared, truth) > 1.5  # longer than the chamfers it looks at)
+
+
+def test_restore_corners_leaves_a_contour_without_corners():
+    circle = 100 + 40 * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 120, endpoint=False)),
+                                         np.sin(np.linspace(0, 2 * np.pi, 120, endpoint=False))])
+    image = _camera(circle)
+    assert np.array_equal(restore_corners(image, circle), circle)
+    few = circle[:5]
+    assert np.array_equal(restore_corners(image, few), few)
+    with pytest.raises(ValueError):
+        restore_corners(image[..., None].repeat(3, axis=2), circle)

@@ -10,7 +10,9 @@ bilinear interpolation (``cv2.resize``), so that the segmented border lies at th
 level between background and object like the snake's sub-pixel refinement. Their outer
 border (``cv2.findContours``: the largest region for the combined and area rules) or their
 convex hull (``cv2.convexHull``, the length rule's boundary of an assembly) is the
-reference; the contour's mean and Hausdorff distances to it
+reference, its corners restored from its straight edges like the snake's
+(:func:`~kiel_drake.vision.snake.restore_corners`: the blur rounds a sharp corner at the half
+level, in this reading as in the snake's); the contour's mean and Hausdorff distances to it
 (:mod:`kiel_drake.vision.metrics`) must lie within the rule's bounds
 (:data:`~.measure.SNAKE_MEAN_PX`, :data:`~.measure.SNAKE_HAUSDORFF_PX`). Only the camera
 frame is read, never ground truth. Hand-written (a few OpenCV calls).
@@ -23,7 +25,7 @@ import numpy as np
 
 from kiel_drake.behaviors.boundary.measure import SNAKE_HAUSDORFF_PX, SNAKE_MEAN_PX
 from kiel_drake.vision.metrics import hausdorff, mean_distance
-from kiel_drake.vision.snake import SnakeResult
+from kiel_drake.vision.snake import SnakeResult, restore_corners
 
 __all__ = ["segmented_boundary", "contour_agreement", "UPSAMPLE"]
 
@@ -71,7 +73,10 @@ def segmented_boundary(image: np.ndarray, contour: np.ndarray, rule: str, *,
     else:
         border = max(regions, key=lambda c: cv2.contourArea(c.reshape(-1, 1, 2)))
     # upsampled pixel centres back to the frame's (u, v)
-    return (border.astype(float) + 0.5) / UPSAMPLE - 0.5 + [u0, v0]
+    border = (border.astype(float) + 0.5) / UPSAMPLE - 0.5 + [u0, v0]
+    if rule != "length":  # the corners the blur rounds, restored as the snake's are
+        border = restore_corners(image, border, background=background, threshold=threshold)
+    return border
 
 
 def contour_agreement(image: np.ndarray, result: SnakeResult, rule: str,
