@@ -1305,11 +1305,8 @@ def restore_corners(
     The contour is simplified (``cv2.approxPolyDP``, ``epsilon`` px). Two edges at least
     ``min_edge`` px long, joined by shorter ones of at most ``max_gap`` px in all (the
     chamfer) and turning by at least ``min_turn_deg``, get a total-least-squares line each
-    through the object's border read along them: points every 1.5 px of the edge's chord
-    (``trim`` px from its ends left out) moved onto the half level like the contour's own
-    (:func:`refine_subpixel`'s search; the snake's points lie up to 10 px apart on an
-    edge). An rms residual above ``max_rms`` px: the edge is not straight and gets no line.
-    Their intersection replaces the
+    through their contour points (``trim`` px from their ends left out; rms residual at
+    most ``max_rms`` px, else the edge is not straight). Their intersection replaces the
     contour points between the two fitted stretches when it lies within ``max_shift`` px of
     them and, if it lies more than 2 px out, the image shows object between the chamfer
     and it: some bilinear sample of ``|I - background|`` (despeckled, as
@@ -1339,31 +1336,20 @@ def restore_corners(
 
     edges = [run(vertex[k], vertex[(k + 1) % m]) for k in range(m)]
     lengths = [float(step[e[:-1]].sum()) for e in edges]
-    refiner = _Refiner(img, float(background), float(threshold))
     fits = {}
     for k, e in enumerate(edges):
         if lengths[k] < min_edge:
             continue
         along = np.concatenate([[0.0], np.cumsum(step[e[:-1]])])
         inner = e[(along >= trim) & (along <= along[-1] - trim)]
-        if len(inner) < 2:
-            continue
-        # the edge's border read from the image every 1.5 px along its chord (the snake's
-        # own points lie up to 10 px apart there), refined like the contour's points
-        a, b = pts[e[0]], pts[e[-1]]
-        chord = float(np.linalg.norm(b - a))
-        t = np.arange(trim, chord - trim + 1e-9, 1.5) / chord
-        if len(t) < 3:
-            continue
-        samples, has = refiner(a[None] + t[:, None] * (b - a)[None], 3.0, 1.5)
-        if np.count_nonzero(has) < 3:
-            continue
-        centre, direction, rms = _line_fit(samples[has])
-        if rms <= max_rms:
-            fits[k] = (inner, centre, direction)
+        if len(inner) >= 3:
+            centre, direction, rms = _line_fit(pts[inner])
+            if rms <= max_rms:
+                fits[k] = (inner, centre, direction)
     straight = sorted(fits)
     if len(straight) < 2:
         return pts.copy()
+    sample = None
     corners: list[tuple[np.ndarray, np.ndarray]] = []
     for a, b in zip(straight, straight[1:] + straight[:1], strict=True):
         gap = sum(lengths[(a + j) % m] for j in range(1, (b - a) % m))
@@ -1385,9 +1371,11 @@ def restore_corners(
         if shift > max_shift:
             continue
         if shift > 2.0:  # a corner this far out must show in the image
+            if sample is None:
+                sample = _Refiner(img, float(background), float(threshold)).sample
             ahead = (corner - nearest) / shift
             t = np.arange(1.5, shift - 0.5 + 1e-9, 0.25)
-            if refiner.sample(nearest[None] + t[:, None] * ahead[None]).max() < threshold:
+            if sample(nearest[None] + t[:, None] * ahead[None]).max() < threshold:
                 continue
         corners.append((corner, chamfer))
     if not corners:
