@@ -1,6 +1,7 @@
 """Shared fixtures: small cameras keep closed-loop tests fast."""
 
 import os
+import shutil
 
 import pytest
 
@@ -51,6 +52,43 @@ def fridge_rendered_hme():
     from kiel_drake.behaviors.fridge import calibration
 
     return calibration.train_reconstructor(calibration.record_calibration(n_steps=10))
+
+
+@pytest.fixture(scope="session")
+def arrange_models_folder(tmp_path_factory, worker_id):
+    """The default table's models and plane calibration (calibration block put by hand),
+    learned once for the whole run (4-6 s) and kept in a knowledge folder.
+
+    pytest-xdist's workers share it (their temporary folders have one parent per run): the
+    first that asks learns under a file lock, the others load. The example scenario of
+    test_arrange_example.py has the same objects and station, so the same fingerprint.
+    Consumers take a copy (:func:`arrange_knowledge_dir`): ``prepare`` writes the relations
+    it learns into its folder."""
+    from filelock import FileLock
+
+    from kiel_drake.behaviors import arrange
+
+    root = tmp_path_factory.getbasetemp()
+    if worker_id != "master":
+        root = root.parent  # the run's folder, not this worker's
+    folder = root / "arrange_models"
+    with FileLock(str(root / "arrange_models.lock")):
+        if not (folder / "scenario.sha").is_file():
+            scenario = arrange.load_arrange_scenario(None, ["calibration.by_robot=false"])
+            learned = arrange.models_and_calibration(scenario, folder, log=lambda m: None)
+            assert set(learned.library.names) == ({o.name for o in scenario.models}
+                                                  | {arrange.BLOCK})
+            assert learned.calibration.rms_error_m < 0.001
+            assert learned.calibration.height_rms_error_m < 0.001
+            assert len(learned.rows) == len(scenario.calibration.positions) + len(
+                scenario.calibration.risers)
+    return folder
+
+
+@pytest.fixture
+def arrange_knowledge_dir(arrange_models_folder, tmp_path):
+    """A knowledge folder of the test's own, holding the shared models and calibration."""
+    return shutil.copytree(arrange_models_folder, tmp_path / "arrange_knowledge")
 
 
 #: The slowest tests (node-id prefixes, by seconds of a run, most first), measured with

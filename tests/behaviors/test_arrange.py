@@ -5,6 +5,8 @@ The calibration images are rendered with the block put at its poses by hand
 arrange``. One loop is built and reset for every trial.
 """
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -18,15 +20,20 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def prepared(scenario, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("arrange_knowledge")
-    result = arrange.prepare(scenario, folder, log=lambda m: None)
+def prepared(scenario, tmp_path_factory, arrange_models_folder):
+    # the models and the calibration of this scenario, learned once for the run
+    # (tests/conftest.py, which checks them), loaded here from a copy of their folder
+    folder = shutil.copytree(arrange_models_folder,
+                             tmp_path_factory.mktemp("arrange") / "knowledge")
+    said = []
+    result = arrange.prepare(scenario, folder, log=said.append)
+    assert said[0] == f"models and calibration loaded from {folder}"
     k = result.knowledge
     assert set(k.library.names) == {o.name for o in scenario.models} | {arrange.BLOCK}
     assert k.calibration.rms_error_m < 0.001
     assert k.calibration.height_rms_error_m < 0.001
-    # saved where asked, and loaded again for the same scenario
-    assert (folder / "models.json").is_file() and (folder / "relations.json").is_file()
+    # the learned relations saved beside them
+    assert (folder / "relations.json").is_file()
     return result
 
 

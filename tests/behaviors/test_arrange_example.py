@@ -8,9 +8,13 @@ from kiel_drake.behaviors import arrange
 EXAMPLE = Path(__file__).parents[2] / "examples" / "arrange_triangle_beside_arch.yaml"
 
 
-def test_the_example_relation_is_learned_and_restored(tmp_path):
+def test_the_example_relation_is_learned_and_restored(arrange_knowledge_dir):
     scenario = arrange.load_arrange_scenario(EXAMPLE, ["calibration.by_robot=false"])
-    prepared = arrange.prepare(scenario, tmp_path / "knowledge", log=lambda m: None)
+    # the same objects and station as the default scene: its models and calibration
+    # (tests/conftest.py) are loaded; the relation is demonstrated and learned here
+    said = []
+    prepared = arrange.prepare(scenario, arrange_knowledge_dir, log=said.append)
+    assert said[0].startswith("models and calibration loaded from")
     demo = prepared.demonstrations["triangle_beside_arch"]
     assert (demo.relation.grasped, demo.relation.target) == ("triangle_block", "arch")
     rel = scenario.relation("triangle_beside_arch")

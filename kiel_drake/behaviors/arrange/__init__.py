@@ -39,8 +39,10 @@ from kiel_drake.behaviors.arrange.figures import (
 )
 from kiel_drake.behaviors.arrange.knowledge import (
     ArrangeKnowledge,
+    ModelsAndCalibration,
     Prepared,
     RelationTruth,
+    models_and_calibration,
     prepare,
 )
 from kiel_drake.behaviors.arrange.layout import fixed_scenes, random_scene, scene_parameters
@@ -63,6 +65,7 @@ __all__ = [
     "ArrangeTrials",
     "Demonstration",
     "DemonstrationError",
+    "ModelsAndCalibration",
     "Prepared",
     "RelationSpec",
     "RelationTruth",
@@ -79,6 +82,7 @@ __all__ = [
     "fixed_scenes",
     "learn_from_images",
     "load_arrange_scenario",
+    "models_and_calibration",
     "overhead_scenario",
     "overhead_snapshot",
     "prepare",

@@ -28,7 +28,8 @@ from kiel_drake.planning.relations import RelationSet
 from kiel_drake.vision.plane import PlaneCalibration
 from kiel_drake.vision.recognition import ModelLibrary
 
-__all__ = ["RelationTruth", "ArrangeKnowledge", "Prepared", "prepare", "fingerprint"]
+__all__ = ["RelationTruth", "ArrangeKnowledge", "Prepared", "prepare", "fingerprint",
+           "ModelsAndCalibration", "models_and_calibration"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -93,10 +94,27 @@ def _demonstrate_all(scenario: ArrangeScenario, relations: list[RelationSpec],
     return out
 
 
-def prepare(scenario: ArrangeScenario, knowledge_dir: Path | None, *, relearn: bool = False,
-            log: Callable[[str], None] = print) -> Prepared:
-    """Models, calibration and the demonstrations of all the scenario's relations (see the
-    module docstring). ``knowledge_dir`` None: learn everything, save nothing."""
+@dataclass(kw_only=True)
+class ModelsAndCalibration:
+    """:func:`models_and_calibration`'s result."""
+
+    library: ModelLibrary
+    calibration: PlaneCalibration
+    #: The modelling images by name and one row per calibration placement (both empty when
+    #: loaded from a knowledge folder).
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    rows: list[dict] = field(default_factory=list)
+    #: True when they were loaded from the folder, not learned.
+    loaded: bool = False
+
+
+def models_and_calibration(scenario: ArrangeScenario, knowledge_dir: Path | None, *,
+                           relearn: bool = False, log: Callable[[str], None] = print
+                           ) -> ModelsAndCalibration:
+    """The model library and the plane calibration (§1.2 items 1-2): loaded from
+    ``knowledge_dir`` when they were learned there for the same scene (its
+    :func:`fingerprint`), else learned and saved there. ``knowledge_dir`` None: learned,
+    nothing saved."""
     folder = None
     if knowledge_dir is not None:
         folder = check_writable_dir(Path(knowledge_dir), what="--knowledge-dir", report=log)
@@ -104,25 +122,33 @@ def prepare(scenario: ArrangeScenario, knowledge_dir: Path | None, *, relearn: b
     reuse = folder is not None and not relearn and (folder / "scenario.sha").is_file() and (
         (folder / "scenario.sha").read_text(encoding="utf-8").strip() == stamp)
     names = sorted([o.name for o in scenario.models] + [BLOCK])
-    library = calibration = None
-    images: dict[str, np.ndarray] = {}
-    rows: list[dict] = []
     if reuse and (folder / "models.json").is_file() and (folder / "plane_calibration.json"
                                                          ).is_file():
         library = ModelLibrary.load(folder / "models.json")
         calibration = PlaneCalibration.load(folder / "plane_calibration.json")
-        if sorted(library.names) != names:
-            library = calibration = None
-        else:
+        if sorted(library.names) == names:
             log(f"models and calibration loaded from {folder}")
-    if library is None or calibration is None:
-        library, images = build_models(scenario, log=log)
-        calibration, rows = calibrate(scenario, library, log=log)
-        if folder is not None:
-            library.save(folder / "models.json")
-            calibration.save(folder / "plane_calibration.json")
-            write_text(folder / "scenario.sha", stamp + "\n")
-            log(f"models and calibration saved to {folder}")
+            return ModelsAndCalibration(library=library, calibration=calibration,
+                                        loaded=True)
+    library, images = build_models(scenario, log=log)
+    calibration, rows = calibrate(scenario, library, log=log)
+    if folder is not None:
+        library.save(folder / "models.json")
+        calibration.save(folder / "plane_calibration.json")
+        write_text(folder / "scenario.sha", stamp + "\n")
+        log(f"models and calibration saved to {folder}")
+    return ModelsAndCalibration(library=library, calibration=calibration, images=images,
+                                rows=rows)
+
+
+def prepare(scenario: ArrangeScenario, knowledge_dir: Path | None, *, relearn: bool = False,
+            log: Callable[[str], None] = print) -> Prepared:
+    """Models, calibration (:func:`models_and_calibration`) and the demonstrations of all
+    the scenario's relations (see the module docstring). ``knowledge_dir`` None: learn
+    everything, save nothing."""
+    learned = models_and_calibration(scenario, knowledge_dir, relearn=relearn, log=log)
+    library, calibration = learned.library, learned.calibration
+    folder = None if knowledge_dir is None else Path(knowledge_dir)
     demonstrations = _demonstrate_all(scenario, scenario.relations, library, calibration, log)
     relations = RelationSet([d.relation for d in demonstrations.values()])
     if folder is not None:
@@ -132,5 +158,6 @@ def prepare(scenario: ArrangeScenario, knowledge_dir: Path | None, *, relearn: b
                                   learned_relative=tuple(float(v) for v in d.learned_relative))
               for name, d in demonstrations.items()}
     knowledge = ArrangeKnowledge(library=library, calibration=calibration, relations=relations,
-                                 truths=truths, calibration_rows=rows)
-    return Prepared(knowledge=knowledge, demonstrations=demonstrations, model_images=images)
+                                 truths=truths, calibration_rows=learned.rows)
+    return Prepared(knowledge=knowledge, demonstrations=demonstrations,
+                    model_images=learned.images)
