@@ -91,6 +91,27 @@ def arrange_knowledge_dir(arrange_models_folder, tmp_path):
     return shutil.copytree(arrange_models_folder, tmp_path / "arrange_knowledge")
 
 
+@pytest.fixture
+def local_ray():
+    """A local Ray of two CPUs for a test that runs on one without testing how it starts.
+    It is left running for the next test if that asks for it too (one start, 4-7 s of both
+    cores, instead of one per test; an evaluation on Ray reuses a running Ray and leaves it
+    so) and stopped once the next test does not (:func:`pytest_runtest_teardown`: an idle
+    Ray takes some 5 % of a core)."""
+    from kiel_drake.evaluation.distributed import start_ray
+
+    start_ray(workers=2)
+    yield
+
+
+def pytest_runtest_teardown(item, nextitem):
+    if "local_ray" in item.fixturenames and (
+            nextitem is None or "local_ray" not in nextitem.fixturenames):
+        from kiel_drake.evaluation.distributed import stop_ray
+
+        stop_ray()
+
+
 #: The slowest tests (node-id prefixes, by seconds of a run, most first), measured with
 #: --durations=0. They are collected first, so that pytest-xdist hands them out first and
 #: the short tests fill in behind them: no long test starts last while the other worker

@@ -76,7 +76,10 @@ gripper:
   opening: 0.075
   max_width: 0.07
   clearance: 0.003
-  speed: 1.0
+  # The arm's moves at twice the base durations (kiel_drake/robot/motion.py), the operator's
+  # demonstration too: a pick and place takes 8.9 s instead of 14.7 s, and
+  # `evaluate arrange --trials 20` restored as accurately (see the README).
+  speed: 2.0
 
 # Perfect camera (try --faults drop=0.05,saltpepper=0.03 ...).
 camera_faults: {}

@@ -59,19 +59,6 @@ def test_local_ray_gives_the_rows_of_one_worker_and_retries_a_dead_worker(tmp_pa
     assert len(workers) >= 2 and all(":" in w for w in workers)
 
 
-def test_knowledge_is_trained_on_the_workers_of_a_ray_evaluation(tmp_path):
-    serial = evaluate(fake.TRAINING_BEHAVIOUR, scenario=None, out=tmp_path / "one", seeds=[1, 2],
-                      workers=1, progress=False, log=lambda m: None)
-    assert all("squares_sum" not in r for r in serial.rows)  # in-process: no map given
-    on_ray = evaluate(fake.TRAINING_BEHAVIOUR, scenario=None, out=tmp_path / "two",
-                      seeds=[1, 2], workers=2, progress=False, log=lambda m: None)
-    assert [r["squares_sum"] for r in on_ray.rows] == [140, 140]
-    assert all(r["training_processes"] >= 1 for r in on_ray.rows)  # ran on Ray workers
-    assert _comparable([{k: v for k, v in r.items() if k not in ("squares_sum",
-                                                                 "training_processes")}
-                        for r in on_ray.rows]) == _comparable(serial.rows)
-
-
 def test_unreachable_cluster_is_one_line_within_30_s():
     start = time.perf_counter()
     with pytest.raises(RayError, match="cannot reach"):
@@ -151,3 +138,18 @@ def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head):
                  "--out", str(tmp_path / "b"), *small]) == 0
     _, reference = read_results(tmp_path / "b" / "evaluate_pick_place" / "results.csv")
     assert _comparable(sorted(rows, key=lambda r: r["seed"])) == _comparable(reference)
+
+
+def test_knowledge_is_trained_on_the_workers_of_a_ray_evaluation(tmp_path, local_ray):
+    # (last in this module: the local Ray it runs on is kept for the next test that needs
+    # one, tests/learning/test_parallel_training.py; tests/conftest.py)
+    serial = evaluate(fake.TRAINING_BEHAVIOUR, scenario=None, out=tmp_path / "one", seeds=[1, 2],
+                      workers=1, progress=False, log=lambda m: None)
+    assert all("squares_sum" not in r for r in serial.rows)  # in-process: no map given
+    on_ray = evaluate(fake.TRAINING_BEHAVIOUR, scenario=None, out=tmp_path / "two",
+                      seeds=[1, 2], workers=2, progress=False, log=lambda m: None)
+    assert [r["squares_sum"] for r in on_ray.rows] == [140, 140]
+    assert all(r["training_processes"] >= 1 for r in on_ray.rows)  # ran on Ray workers
+    assert _comparable([{k: v for k, v in r.items() if k not in ("squares_sum",
+                                                                 "training_processes")}
+                        for r in on_ray.rows]) == _comparable(serial.rows)

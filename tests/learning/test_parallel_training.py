@@ -40,6 +40,16 @@ def arm():
     return _arm_samples(1500)
 
 
+def test_ik_mixture_on_a_local_ray_equals_serial(arm, local_ray):
+    # (first in this module: on the local Ray the Ray evaluation tests left running)
+    from kiel_drake.evaluation.distributed import ray_map
+
+    P, Q = arm
+    serial = IKMixture.fit(P, Q, n_slices=3, n_centres=12, seed=5)
+    on_ray = IKMixture.fit(P, Q, n_slices=3, n_centres=12, seed=5, map_fn=ray_map)
+    _same_networks(serial.networks, on_ray.networks)
+
+
 def test_ik_mixture_on_processes_equals_serial(arm):
     P, Q = arm
     serial = IKMixture.fit(P, Q, n_slices=4, n_centres=15, seed=3)
@@ -58,20 +68,6 @@ def test_hme_on_processes_equals_serial():
     p1, p2 = cal.pairs[0].p1, cal.pairs[0].p2
     assert np.array_equal(serial.reconstruct(p1, p2), parallel.reconstruct(p1, p2),
                           equal_nan=True)
-
-
-def test_ik_mixture_on_a_local_ray_equals_serial(arm):
-    from kiel_drake.evaluation.distributed import ray_map, start_ray, stop_ray
-
-    P, Q = arm
-    serial = IKMixture.fit(P, Q, n_slices=3, n_centres=12, seed=5)
-    started = start_ray(workers=2)
-    try:
-        on_ray = IKMixture.fit(P, Q, n_slices=3, n_centres=12, seed=5, map_fn=ray_map)
-    finally:
-        if started:
-            stop_ray()
-    _same_networks(serial.networks, on_ray.networks)
 
 
 def test_a_map_that_loses_jobs_is_an_error(arm):

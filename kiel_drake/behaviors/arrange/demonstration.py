@@ -104,7 +104,7 @@ def demonstrate(scenario: ArrangeScenario, relation: RelationSpec, library: Mode
     plan = plan_pick_and_place(q0, (*grasp.center, grasp.yaw), (*place_xy, grasp.yaw + turn),
                                grasp_height=z_grasp, place_height=z_grasp + lift,
                                opening=g.opening, close_to=grasp.width - SQUEEZE,
-                               release_to=grasp.width + SQUEEZE)
+                               release_to=grasp.width + SQUEEZE, speed=g.speed)
     rendered, grey = supersampled_overhead(station, scenario.camera_supersample)
     builder = DiagramBuilder()
     st = builder.AddNamedSystem("station", build_station(rendered))

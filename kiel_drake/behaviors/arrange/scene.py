@@ -199,7 +199,9 @@ class GripperSettings:
     max_width: float = 0.07
     #: Clearance (m) the open finger plates keep from every other object at pick and place.
     clearance: float = 0.003
-    #: Speed scale of the arm's motion (1: the default durations).
+    #: Speed scale of the arm's motion, the robot's and the operator's demonstration (1: the
+    #: base durations of :func:`kiel_drake.robot.motion.plan_pick_and_place`; arrange.yaml
+    #: sets 2).
     speed: float = 1.0
 
 
