@@ -30,7 +30,7 @@ from kiel_drake.io import write_text
 
 __all__ = ["DemoSection", "run_demo", "run_section", "record_section", "write_site",
            "summary_rows",
-           "count_recording_meshes", "chromium"]
+           "RecordingCheck", "check_recording", "count_recording_meshes", "chromium"]
 
 #: Chromium's flags for a headless look at a local page (no network traffic, no profile).
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
@@ -52,30 +52,54 @@ def chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def count_recording_meshes(path: Path, timeout: float = 120.0) -> int | None:
-    """How many meshes a Meshcat recording page shows under ``/drake`` once loaded (robot,
-    scene), counted by the page's own JavaScript in headless Chromium; ``None`` without a
-    Chromium. An empty viewer (only the grid) gives 0."""
+@dataclass(frozen=True)
+class RecordingCheck:
+    """What headless Chromium saw of a Meshcat recording page (:func:`check_recording`)."""
+
+    #: Meshes under ``/drake`` once loaded (robot, scene); 0 for an empty viewer.
+    meshes: int
+    #: Whether the page holds the viewer's ``<canvas>``.
+    canvas: bool
+    #: The page's console lines that report an error (uncaught exceptions among them).
+    console_errors: tuple[str, ...]
+
+
+def check_recording(path: Path, timeout: float = 120.0) -> RecordingCheck | None:
+    """Open a Meshcat recording page in headless Chromium once: count the meshes it shows
+    under ``/drake`` by the page's own JavaScript, look for its canvas and collect console
+    errors. ``None`` without a Chromium, or when Chromium did not finish."""
     browser = chromium()
     if browser is None:
         return None
     text = Path(path).read_text(encoding="utf-8")
     end = text.rfind("</body>")
     if end < 0:
-        return 0
+        return RecordingCheck(meshes=0, canvas=False, console_errors=())
     with tempfile.TemporaryDirectory() as folder:
         probe = Path(folder) / "probe.html"
         probe.write_text(text[:end] + _PROBE + text[end:], encoding="utf-8")
         profile = Path(folder) / "profile"
         try:
             proc = subprocess.run([browser, *CHROMIUM_FLAGS, "--virtual-time-budget=10000",
+                                   "--enable-logging=stderr", "--v=0",
                                    f"--user-data-dir={profile}", "--dump-dom",
                                    probe.as_uri()], capture_output=True, text=True,
                                   timeout=timeout)
         except (OSError, subprocess.TimeoutExpired):
             return None
     match = re.search(r"kiel-meshes=(\d+)", proc.stdout)
-    return int(match.group(1)) if match else 0
+    errors = tuple(line for line in proc.stderr.splitlines()
+                   if "CONSOLE" in line and ("Uncaught" in line or "Error" in line))
+    return RecordingCheck(meshes=int(match.group(1)) if match else 0,
+                          canvas="<canvas" in proc.stdout, console_errors=errors)
+
+
+def count_recording_meshes(path: Path, timeout: float = 120.0) -> int | None:
+    """How many meshes a Meshcat recording page shows under ``/drake`` once loaded (robot,
+    scene), counted by the page's own JavaScript in headless Chromium; ``None`` without a
+    Chromium. An empty viewer (only the grid) gives 0."""
+    check = check_recording(path, timeout)
+    return None if check is None else check.meshes
 
 
 @dataclass(kw_only=True)

@@ -8,7 +8,7 @@ import tempfile
 import numpy as np
 import pytest
 
-from kiel_drake.demo import CHROMIUM_FLAGS, chromium, count_recording_meshes
+from kiel_drake.demo import CHROMIUM_FLAGS, check_recording, chromium, count_recording_meshes
 
 CHROMIUM = chromium()
 pytestmark = pytest.mark.skipif(
@@ -77,9 +77,9 @@ def test_every_recording_shows_the_robot_and_the_scene(site, empty_recording):
     recordings = sorted(site.glob("*/recording.html"))
     assert recordings
     for path in recordings:
-        assert count_recording_meshes(path) >= 10, f"{path} shows an empty scene"
-        dom = _chromium("--dump-dom", path.as_uri())
-        assert "<canvas" in dom.stdout and not _console_errors(dom.stderr)
+        check = check_recording(path)  # one Chromium: the meshes, the canvas, the console
+        assert check.meshes >= 10, f"{path} shows an empty scene"
+        assert check.canvas and not check.console_errors, check.console_errors
     assert count_recording_meshes(empty_recording) == 0  # the check can fail
 
 

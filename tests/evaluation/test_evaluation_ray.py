@@ -122,22 +122,24 @@ def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head):
              "station.cameras[0].focal.y=117.5"]
     proc = subprocess.run(
         [sys.executable, "-m", "kiel_drake.cli", "evaluate", "pick-place", "--ray", ray_head,
-         "--trials", "2", "--seed", "3", "--out", str(tmp_path / "a"), *small],
+         "--trials", "1", "--seed", "3", "--out", str(tmp_path / "a"), *small],
         capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
     from kiel_drake.evaluation.results import read_results
 
     _, rows = read_results(tmp_path / "a" / "evaluate_pick_place" / "results.csv")
-    assert sorted(r["seed"] for r in rows) == [3, 4]
-    assert all(r["success"] and r["worker"] != "local" for r in rows)
+    # one trial: that rows of several workers equal the serial ones is shown on the local
+    # Ray above (test_local_ray_gives_the_rows_of_one_worker_and_retries_a_dead_worker)
+    assert [r["seed"] for r in rows] == [3]
+    assert rows[0]["success"] and rows[0]["worker"] != "local"
     # the reference: the same command in this process, without Ray (a second interpreter
     # would only import Drake again)
     from kiel_drake.cli import main
 
-    assert main(["evaluate", "pick-place", "--workers", "1", "--trials", "2", "--seed", "3",
+    assert main(["evaluate", "pick-place", "--workers", "1", "--trials", "1", "--seed", "3",
                  "--out", str(tmp_path / "b"), *small]) == 0
     _, reference = read_results(tmp_path / "b" / "evaluate_pick_place" / "results.csv")
-    assert _comparable(sorted(rows, key=lambda r: r["seed"])) == _comparable(reference)
+    assert _comparable(rows) == _comparable(reference)
 
 
 def test_knowledge_is_trained_on_the_workers_of_a_ray_evaluation(tmp_path, local_ray):
