@@ -2,6 +2,7 @@
 
 import os
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -33,25 +34,47 @@ def small_table_scenario():
     return scenario
 
 
+def _run_folder(tmp_path_factory, worker_id) -> Path:
+    """A folder of this test run that every pytest-xdist worker sees (their own temporary
+    folders have the run's folder as parent)."""
+    root = tmp_path_factory.getbasetemp()
+    return root if worker_id == "master" else root.parent
+
+
 @pytest.fixture(scope="session")
-def fridge_ik():
-    """The fridge arm's IK mixture as the behaviour trains it (3000 samples, 8 slices, 30
-    centres): fitted once per worker for the three modules that use it (test_fridge,
-    test_navigation_systems, test_fridge_loop: one xdist group, below). Read-only."""
-    from kiel_drake.behaviors.fridge import ik
+def fridge_knowledge_folder(tmp_path_factory, worker_id):
+    """The refrigerator's knowledge as the behaviour learns it (``fridge.prepare``, seed 0:
+    the HME on the rendered dot sheet, the IK mixture of 12000 samples), learned once for
+    the whole run (6-9 s) and loaded by the fridge modules and notebook 04; the first worker
+    that asks learns it under a file lock. Read-only: take a copy to write beside it."""
+    from filelock import FileLock
+
+    from kiel_drake.behaviors import fridge
+
+    root = _run_folder(tmp_path_factory, worker_id)
+    folder = root / "fridge_knowledge"
+    with FileLock(str(root / "fridge_knowledge.lock")):
+        fridge.prepare(folder, seed=0, log=lambda m: None)  # loads what is there
+    return folder
+
+
+@pytest.fixture(scope="session")
+def fridge_ik(fridge_knowledge_folder):
+    """The behaviour's IK mixture (:func:`fridge_knowledge_folder`). Read-only."""
+    from kiel_drake.behaviors.fridge.knowledge import IK_FILE
     from kiel_drake.learning.ik_mixture import IKMixture
 
-    P, Q = ik.ik_samples(3000, seed=0)
-    return IKMixture.fit(P, Q, n_slices=8, n_centres=30)
+    return IKMixture.load(fridge_knowledge_folder / IK_FILE)
 
 
 @pytest.fixture(scope="session")
-def fridge_rendered_hme():
-    """The HME trained on the rendered dot-sheet calibration (10 steps), once per worker for
-    test_navigation_systems and test_fridge_loop (rendering and training take 4-6 s)."""
-    from kiel_drake.behaviors.fridge import calibration
+def fridge_rendered_hme(fridge_knowledge_folder):
+    """The behaviour's HME, trained on the rendered dot-sheet calibration
+    (:func:`fridge_knowledge_folder`). Read-only."""
+    from kiel_drake.behaviors.fridge.knowledge import HME_FILE
+    from kiel_drake.learning.hme import HMEReconstructor
 
-    return calibration.train_reconstructor(calibration.record_calibration(n_steps=10))
+    return HMEReconstructor.load(fridge_knowledge_folder / HME_FILE)
 
 
 @pytest.fixture(scope="session")
@@ -68,9 +91,7 @@ def arrange_models_folder(tmp_path_factory, worker_id):
 
     from kiel_drake.behaviors import arrange
 
-    root = tmp_path_factory.getbasetemp()
-    if worker_id != "master":
-        root = root.parent  # the run's folder, not this worker's
+    root = _run_folder(tmp_path_factory, worker_id)
     folder = root / "arrange_models"
     with FileLock(str(root / "arrange_models.lock")):
         if not (folder / "scenario.sha").is_file():
@@ -137,11 +158,10 @@ SLOW_FIRST = (
 
 #: Modules run whole on one worker (an ``xdist_group`` each, honoured by ``--dist
 #: loadgroup``). Most have module-scoped fixtures that learn or build something costly
-#: (arrange's prepared knowledge 9-10 s, the spanner's learning 8-9 s, the fridge loop's
-#: knowledge 5-6 s, the browser's site 5-8 s, the wheel 1 s, the IK mixtures 1-3 s, the
-#: boundary loop 0.6 s): handed out one test at a time, a module's tests ran on both workers
-#: and each worker built its fixtures again. The three fridge modules share one group and
-#: the session fixtures above (the same IK mixture, the same rendered HME). The two Ray
+#: (arrange's demonstrations, the spanner's learning 8-9 s, the browser's site 5-8 s, the
+#: wheel 1 s, the IK mixtures 1-3 s, the boundary loop 0.6 s): handed out one test at a
+#: time, a module's tests ran on both workers and each worker built its fixtures again. The
+#: three fridge modules share one group (and the run's fridge knowledge above). The two Ray
 #: modules share one group: two local Ray clusters at once, one per worker, would only
 #: contend for the two cores.
 ONE_WORKER = {

@@ -97,6 +97,10 @@ def test_notebook_runs_and_shows_its_figures(path, monkeypatch, request):
         # notebook loads them and demonstrates, learns and restores its relations
         folder = request.getfixturevalue("arrange_knowledge_dir")
         notebook = with_parameters(notebook, f"KNOWLEDGE_DIR = {str(folder)!r}")
+    if path.stem == "04_fridge_navigation":
+        # the run's refrigerator knowledge (tests/conftest.py), as the behaviour learns it
+        folder = request.getfixturevalue("fridge_knowledge_folder")
+        notebook = with_parameters(notebook, f"KNOWLEDGE_DIR = {str(folder)!r}")
     NotebookClient(notebook, timeout=600, kernel_name="python3",
                    resources={"metadata": {"path": str(path.parent)}}).execute()
     silent = [k for k, cell in enumerate(notebook.cells)
