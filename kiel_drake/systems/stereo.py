@@ -70,6 +70,7 @@ class GripperTracker(LeafSystem):
         right_image ───→│ GripperTracker │──→ found         (2: left, right; 1.0 = found)
                         │                │──→ lost          (2: left, right; 1.0 = lost)
                         │                │──→ track_state   (abstract StereoTrackState)
+                        │                │──→ look_at       (4: u1, v1, u2, v2; from the state)
                         └────────────────┘
 
     Images are abstract ``(H, W)`` uint8 arrays (e.g. from
@@ -154,6 +155,11 @@ class GripperTracker(LeafSystem):
         self.DeclareVectorOutputPort("found", 2, self._calc_found)
         self.DeclareVectorOutputPort("lost", 2, self._calc_lost)
         self.DeclareStateOutputPort("track_state", self._state)
+        # where the next update searches (the last position): read from the state only, so
+        # that a WindowedCamera may render its images around it without an algebraic loop
+        self.DeclareVectorOutputPort(
+            "look_at", 4, self._calc_look_at,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)})
 
     def set_initial_points(self, context, initial_points: np.ndarray) -> None:
         """Set the approximate reference points (u, v) of the first left and right image in
@@ -238,6 +244,9 @@ class GripperTracker(LeafSystem):
             output.SetFromVector(s.points.ravel())
         else:  # a refused frame: no measurement this update
             output.SetFromVector(np.full(4, np.nan))
+
+    def _calc_look_at(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._get(context).points.ravel())
 
     def _calc_found(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._get(context).found.astype(float))

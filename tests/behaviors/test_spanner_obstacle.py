@@ -99,6 +99,9 @@ def test_the_loop_state_lives_in_the_context(stand_in):
     diagram, and twice in one context reset by SetDefaultContext."""
     scenario, knowledge = stand_in
     episode = ObstacleEpisode(scenario, knowledge, nodes=(13, 17))
+    # the cameras render the tracker's windows (WindowedCamera, stateless) around its
+    # last position, an output of its state
+    assert episode.loop.windowed
     diagram = episode.loop.diagram
     first = diagram.CreateDefaultContext()
     runs = [episode.run(context=first), episode.run(context=diagram.CreateDefaultContext()),

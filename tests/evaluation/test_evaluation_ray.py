@@ -114,28 +114,29 @@ def ray_head():
 
 
 @pytest.mark.skipif(RAY is None, reason="the ray command is not installed")
-def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head):
-    """`kiel-drake evaluate --ray 127.0.0.1:PORT` joins a head started with `ray start`."""
-    env = {**os.environ, "RAY_ADDRESS": ""}
+def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head, monkeypatch, capsys):
+    """`kiel-drake evaluate --ray 127.0.0.1:PORT` joins a head started with `ray start`.
+
+    The command line's ``main`` runs in this process, a Ray driver of that head (as the
+    ``kiel-drake`` command would be): a second interpreter would only import Drake again,
+    and the installed command is run by tests/test_recognition_cli.py."""
+    from kiel_drake.cli import main
+    from kiel_drake.evaluation.results import read_results
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
     small = ["--set", "station.cameras[0].width=64", "--set", "station.cameras[0].height=64",
              "--set", "station.cameras[0].focal.x=117.5", "--set",
              "station.cameras[0].focal.y=117.5"]
-    proc = subprocess.run(
-        [sys.executable, "-m", "kiel_drake.cli", "evaluate", "pick-place", "--ray", ray_head,
-         "--trials", "1", "--seed", "3", "--out", str(tmp_path / "a"), *small],
-        capture_output=True, text=True, timeout=600, env=env)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    from kiel_drake.evaluation.results import read_results
-
+    code = main(["evaluate", "pick-place", "--ray", ray_head, "--trials", "1", "--seed", "3",
+                 "--out", str(tmp_path / "a"), *small])
+    assert code == 0, capsys.readouterr().err[-2000:]
+    assert not ray.is_initialized()  # the command left the head's cluster again
     _, rows = read_results(tmp_path / "a" / "evaluate_pick_place" / "results.csv")
     # one trial: that rows of several workers equal the serial ones is shown on the local
     # Ray above (test_local_ray_gives_the_rows_of_one_worker_and_retries_a_dead_worker)
     assert [r["seed"] for r in rows] == [3]
     assert rows[0]["success"] and rows[0]["worker"] != "local"
-    # the reference: the same command in this process, without Ray (a second interpreter
-    # would only import Drake again)
-    from kiel_drake.cli import main
-
+    # the reference: the same command without Ray
     assert main(["evaluate", "pick-place", "--workers", "1", "--trials", "1", "--seed", "3",
                  "--out", str(tmp_path / "b"), *small]) == 0
     _, reference = read_results(tmp_path / "b" / "evaluate_pick_place" / "results.csv")

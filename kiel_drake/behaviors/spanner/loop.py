@@ -16,6 +16,11 @@ application's orientation φ_xy and where the tracker starts — is set in the C
 same as in a fresh diagram. Ground truth (the arm's joint angles, the screw angle) is
 logged for measuring only.
 
+The cameras render only a window of :data:`WINDOW` pixels around where the tracker searches
+next (:class:`~kiel_drake.systems.window_camera.WindowedCamera`, the tracker's ``look_at``):
+the same pixels there as the whole image, a third to a sixth of the rendering. With camera
+faults the whole frames are rendered, as the tracker's gate judges whole frames.
+
 With ``camera_faults`` (issue 18) a :class:`~kiel_drake.systems.camera.CameraFaults` stage
 follows each grey camera, seeded per episode in the Context (``fault_seed``: the left
 camera 2·seed, the right 2·seed + 1, independent faults). The tracker then gates every frame
@@ -34,7 +39,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput
 
 from kiel_drake.behaviors.spanner.demonstration import predicted_image_points
 from kiel_drake.behaviors.spanner.scene import (
@@ -57,10 +62,11 @@ from kiel_drake.systems.trajectory import (
     ContextTrajectorySource,
     TrajectoryAttractor,
 )
+from kiel_drake.systems.window_camera import WindowedCamera
 from kiel_drake.vision.opencv_threads import single_threaded_opencv
 from kiel_drake.vision.stereo import StereoCalibration
 
-__all__ = ["AttractionLoop", "EpisodeLog", "YAW_OFFSET", "MIN_CONTRAST"]
+__all__ = ["AttractionLoop", "EpisodeLog", "YAW_OFFSET", "MIN_CONTRAST", "WINDOW"]
 
 #: The gripper's x axis points against the node orientation's direction (fingers along
 #: the handle, the reference point at the outer end of the fingers).
@@ -68,6 +74,10 @@ YAW_OFFSET = math.pi
 #: Contrast floor (grey levels) of the gripper's top faces in the tracker: the reference
 #: point's default of 40 at an exposure 25 % darker.
 MIN_CONTRAST = 30.0
+#: Half the side of the window each camera renders around the tracker's last position
+#: (pixels): the first search radius (32) and the widest second one (64) with half the
+#: patch (24) fit inside it.
+WINDOW = 96
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -103,13 +113,15 @@ class AttractionLoop:
     ``grasped``: the tracker's grasped-object heuristic (the handle between the fingers).
     ``with_spanner`` / ``with_obstacle``: the spanner / the Fig. 22b box is in the scene as
     a free body each episode places. ``first_node``/``node_count``: the part of the
-    structure executed. ``meshcat`` shows (and records) the episodes.
+    structure executed. ``meshcat`` shows (and records) the episodes. ``full_frames``:
+    the cameras render whole images (always with camera faults), not the tracker's window.
     """
 
     def __init__(self, scenario: SpannerSettings, calibration: StereoCalibration,
                  structure: TrajectoryStructure, *, grasped: bool, with_spanner: bool,
                  with_obstacle: bool = False, first_node: int = 0,
-                 node_count: int | None = None, meshcat=None) -> None:
+                 node_count: int | None = None, meshcat=None,
+                 full_frames: bool = False) -> None:
         if not isinstance(calibration, StereoCalibration):
             raise TypeError(f"calibration must be a StereoCalibration, got "
                             f"{type(calibration).__name__}")
@@ -131,10 +143,22 @@ class AttractionLoop:
         station = builder.AddNamedSystem("station", build_station(station_scenario,
                                                                   meshcat=meshcat))
         spec = scenario.camera_faults.spec()
-        images, self.faults = [], []
+        self.windowed = not (full_frames or spec.active)
+        images, self.faults, windows = [], [], []
+        configs = {c.name: c for c in station_scenario.cameras}
         for name in ("left", "right"):
             grey = builder.AddNamedSystem(f"{name}.grey", GreyCamera())
-            builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
+            if self.windowed:
+                window = builder.AddNamedSystem(f"{name}.window", WindowedCamera(
+                    station.GetSubsystemByName(f"rgbd_sensor_{name}"), half_size=WINDOW,
+                    background_rgba=tuple(int(round(255 * c))
+                                          for c in configs[name].background.rgba)))
+                builder.Connect(station.GetOutputPort("query_object"),
+                                window.GetInputPort("query_object"))
+                builder.Connect(window.get_output_port(), grey.get_input_port())
+                windows.append(window)
+            else:
+                builder.Connect(station.GetOutputPort(f"{name}.rgba"), grey.get_input_port())
             image = grey.get_output_port()
             if spec.active:
                 faults = builder.AddNamedSystem(f"{name}.faults", CameraFaults(
@@ -155,6 +179,11 @@ class AttractionLoop:
             tracker_options={"reference_options": {"min_contrast": MIN_CONTRAST}}))
         builder.Connect(images[0], self.tracker.GetInputPort("left_image"))
         builder.Connect(images[1], self.tracker.GetInputPort("right_image"))
+        if windows:
+            split = builder.AddNamedSystem("look_at", Demultiplexer([2, 2]))
+            builder.Connect(self.tracker.GetOutputPort("look_at"), split.get_input_port())
+            for k, window in enumerate(windows):
+                builder.Connect(split.get_output_port(k), window.GetInputPort("look_at"))
         recon = builder.AddNamedSystem("reconstructor", StereoReconstructor(calibration))
         builder.Connect(self.tracker.GetOutputPort("image_points"), recon.get_input_port())
         self.attractor = builder.AddNamedSystem("attractor", TrajectoryAttractor(
