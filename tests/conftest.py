@@ -2,6 +2,11 @@
 
 import os
 import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -112,25 +117,108 @@ def arrange_knowledge_dir(arrange_models_folder, tmp_path):
     return shutil.copytree(arrange_models_folder, tmp_path / "arrange_knowledge")
 
 
+#: The run's Ray head (``ray start --head`` on 127.0.0.1), while a test needs it:
+#: {"address", "process", "temp"}.
+_RAY_HEAD: dict = {}
+RAY_COMMAND = shutil.which("ray")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start_ray_head() -> None:
+    """`ray start --head --block` in its own process group, in a short temporary folder
+    (Ray's socket paths must stay under 107 characters), once it answers."""
+    from kiel_drake.evaluation.distributed import RayError, check_ray_address
+
+    port = _free_port()
+    temp = tempfile.mkdtemp(prefix="kr", dir="/tmp")
+    env = {**os.environ, "RAY_ADDRESS": ""}
+    head = subprocess.Popen(
+        [RAY_COMMAND, "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
+         "--node-ip-address=127.0.0.1", "--include-dashboard=false", f"--temp-dir={temp}",
+         "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        env=env, start_new_session=True)
+    _RAY_HEAD.update(address=f"127.0.0.1:{port}", process=head, temp=temp)
+    deadline = time.time() + 90
+    while True:
+        try:
+            check_ray_address(_RAY_HEAD["address"], timeout=1.0)
+            break
+        except RayError:
+            if time.time() > deadline or head.poll() is not None:
+                _stop_ray_head()
+                raise RuntimeError("the Ray head did not start") from None
+            time.sleep(0.5)
+    time.sleep(2.0)  # the raylet registers after the GCS port opens
+
+
+def _stop_ray_head() -> None:
+    """Kill the head's process group (everything Ray started for it is in it, so no other
+    Ray on the machine is touched): `ray start --block` takes over 8 s to stop on SIGTERM."""
+    if not _RAY_HEAD:
+        return
+    head = _RAY_HEAD["process"]
+    os.killpg(head.pid, signal.SIGTERM)
+    try:
+        head.wait(timeout=1)
+    except subprocess.TimeoutExpired:
+        os.killpg(head.pid, signal.SIGKILL)
+        head.wait(timeout=10)
+    shutil.rmtree(_RAY_HEAD["temp"], ignore_errors=True)
+    _RAY_HEAD.clear()
+
+
+@pytest.fixture
+def ray_head():
+    """The address of a Ray head on 127.0.0.1 started with ``ray start --head`` (2 CPUs).
+    Kept for the next test if that needs it too (or :func:`local_ray`), and stopped once
+    the next test needs neither (:func:`pytest_runtest_teardown`)."""
+    if RAY_COMMAND is None:
+        pytest.skip("the ray command is not installed")
+    if not _RAY_HEAD:
+        _start_ray_head()
+    yield _RAY_HEAD["address"]
+
+
 @pytest.fixture
 def local_ray():
-    """A local Ray of two CPUs for a test that runs on one without testing how it starts.
-    It is left running for the next test if that asks for it too (one start, 4-7 s of both
-    cores, instead of one per test; an evaluation on Ray reuses a running Ray and leaves it
+    """A Ray of two CPUs on this machine for a test that runs on one without testing how it
+    starts: this process joins the run's Ray head (:func:`ray_head`; one head for the
+    command-line test and these, instead of a local Ray started anew, 4-7 s of both cores),
+    or, without the ``ray`` command, starts a local Ray. It is left running for the next
+    test if that asks for it too (an evaluation on Ray reuses a running Ray and leaves it
     so) and stopped once the next test does not (:func:`pytest_runtest_teardown`: an idle
     Ray takes some 5 % of a core)."""
     from kiel_drake.evaluation.distributed import start_ray
 
-    start_ray(workers=2)
+    if RAY_COMMAND is None:
+        start_ray(workers=2)
+    else:
+        if not _RAY_HEAD:
+            _start_ray_head()
+        start_ray(address=_RAY_HEAD["address"])
     yield
 
 
+def _uses_ray(item, names=("local_ray", "ray_head")) -> bool:
+    return item is not None and any(name in item.fixturenames for name in names)
+
+
 def pytest_runtest_teardown(item, nextitem):
-    if "local_ray" in item.fixturenames and (
-            nextitem is None or "local_ray" not in nextitem.fixturenames):
+    if _uses_ray(item, ("local_ray",)) and not _uses_ray(nextitem, ("local_ray",)):
         from kiel_drake.evaluation.distributed import stop_ray
 
         stop_ray()
+    if _uses_ray(item) and not _uses_ray(nextitem):
+        _stop_ray_head()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _stop_ray_head()  # a run stopped early (-x, a selection) leaves no head behind
 
 
 #: The slowest tests (node-id prefixes, by seconds of a run, most first), measured with

@@ -3,13 +3,9 @@ on localhost (``--ray 127.0.0.1:PORT``), determinism, a worker dying mid-trial, 
 
 from __future__ import annotations
 
-import os
-import shutil
-import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 
 import fake_behaviour as fake
@@ -73,49 +69,9 @@ def test_unreachable_cluster_is_one_line_within_30_s():
     assert time.perf_counter() - start < 30
 
 
-RAY = shutil.which("ray")
-
-
-@pytest.fixture
-def ray_head():
-    """A Ray head on 127.0.0.1 (`ray start --head --block` in its own process group, in a
-    short temporary folder: Ray's socket paths must stay under 107 characters); stopped by
-    killing that process group, so no other Ray on the machine is touched."""
-    port = _free_port()
-    temp = tempfile.mkdtemp(prefix="kr", dir="/tmp")
-    env = {**os.environ, "RAY_ADDRESS": ""}
-    head = subprocess.Popen(
-        [RAY, "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
-         "--node-ip-address=127.0.0.1", "--include-dashboard=false", f"--temp-dir={temp}",
-         "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        env=env, start_new_session=True)
-    try:
-        deadline = time.time() + 90
-        while True:
-            try:
-                check_ray_address(f"127.0.0.1:{port}", timeout=1.0)
-                break
-            except RayError:
-                if time.time() > deadline or head.poll() is not None:
-                    raise RuntimeError("the Ray head did not start") from None
-                time.sleep(0.5)
-        time.sleep(2.0)  # the raylet registers after the GCS port opens
-        yield f"127.0.0.1:{port}"
-    finally:
-        # `ray start --block` takes over 8 s to stop on SIGTERM: its process group is
-        # killed after 1 s (everything Ray started for this test is in it)
-        os.killpg(head.pid, signal.SIGTERM)
-        try:
-            head.wait(timeout=1)
-        except subprocess.TimeoutExpired:
-            os.killpg(head.pid, signal.SIGKILL)
-            head.wait(timeout=10)
-        shutil.rmtree(temp, ignore_errors=True)
-
-
-@pytest.mark.skipif(RAY is None, reason="the ray command is not installed")
 def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head, monkeypatch, capsys):
-    """`kiel-drake evaluate --ray 127.0.0.1:PORT` joins a head started with `ray start`.
+    """`kiel-drake evaluate --ray 127.0.0.1:PORT` joins a head started with `ray start`
+    (tests/conftest.py's ``ray_head``, skipped without the ``ray`` command).
 
     The command line's ``main`` runs in this process, a Ray driver of that head (as the
     ``kiel-drake`` command would be): a second interpreter would only import Drake again,
@@ -144,8 +100,9 @@ def test_real_head_on_localhost_through_the_cli(tmp_path, ray_head, monkeypatch,
 
 
 def test_knowledge_is_trained_on_the_workers_of_a_ray_evaluation(tmp_path, local_ray):
-    # (last in this module: the local Ray it runs on is kept for the next test that needs
-    # one, tests/learning/test_parallel_training.py; tests/conftest.py)
+    # (after the command-line test, whose head this joins, and last in this module: the Ray
+    # is kept for the next test that needs one, tests/learning/test_parallel_training.py;
+    # tests/conftest.py)
     serial = evaluate(fake.TRAINING_BEHAVIOUR, scenario=None, out=tmp_path / "one", seeds=[1, 2],
                       workers=1, progress=False, log=lambda m: None)
     assert all("squares_sum" not in r for r in serial.rows)  # in-process: no map given
