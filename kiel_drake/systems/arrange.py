@@ -640,17 +640,35 @@ class TaskSequencer(LeafSystem):
                 new.skipped_frames += 1
         state.get_mutable_abstract_state(self._status).set_value(new)
 
-    def _calc_wanted(self, context, output: AbstractValue) -> None:
-        s = self._status_of(context)
-        wanted = s.phase in ("settle", "verify")
+    def _wanted(self, s: SequencerStatus, t: float, horizon: float = 0.0) -> bool:
+        if s.phase in ("settle", "verify"):
+            return True
         if s.phase == "execute" and s.plan is not None:
-            local = context.get_time() - s.t0
+            local = t - s.t0
             closing = s.plan.marks["closing"]
             # the detector's two images until the grasp is checked (see _update), waiting
             # for them at most wait_limit
-            wanted = (not s.grasp_checked
-                      and closing - 0.3 <= local <= closing + 1.2 + self._wait_limit)
-        output.set_value(bool(wanted))
+            return (not s.grasp_checked
+                    and closing - 0.3 <= local + horizon and local <= closing + 1.2
+                    + self._wait_limit)
+        return False
+
+    def _calc_wanted(self, context, output: AbstractValue) -> None:
+        output.set_value(self._wanted(self._status_of(context), context.get_time()))
+
+    def camera_wanted_within(self, context, horizon: float) -> bool:
+        """Whether ``camera_wanted`` is True now or within ``horizon`` s of simulated time,
+        the status staying as it is: a loop that keeps the render engine only while frames
+        may be read asks this between its steps (the status changes only at this system's
+        updates, and a phase that reads frames is entered one update before it reads).
+        The end of the plan counts too: the update that enters ``verify`` asks whether a
+        RelationChecker is connected, and that evaluates it."""
+        s = self._status_of(context)
+        t = context.get_time()
+        if s.phase == "execute" and s.plan is not None and (
+                t - s.t0 + horizon >= s.plan.duration):
+            return True
+        return self._wanted(s, t, float(horizon))
 
     def _local(self, context, s: SequencerStatus) -> float:
         local = min(context.get_time() - s.t0, s.plan.duration)

@@ -110,6 +110,20 @@ def test_no_known_relation_in_view_keeps_the_arm_still(scenario, loop):
     assert result.final_poses["triangle_block"][:2] == pytest.approx((0.55, 0.12), abs=1e-3)
 
 
+def test_a_faulty_camera_renders_only_while_frames_are_read(scenario, prepared):
+    """The loop keeps the render engine only while a frame may be read; a faulty camera
+    also reads the frame after each one the monitor looked at (a frame asked for without
+    the engine raises). The look of a scene without a known relation, under faults."""
+    from kiel_drake.robot.faults_config import with_faults
+
+    faulty = with_faults(scenario, "drop=0.05,saltpepper=0.03")
+    loop = arrange.ArrangeLoop(faulty, prepared.knowledge)
+    placed = [("l_bracket", (0.5, -0.1, 0.3)), ("disc_distractor", (0.7, 0.1, 0.0))]
+    result = loop.run(placed, faulty.relation("beside"), seed=2)
+    assert "no known relation in view" in result.message and result.picked is None
+    assert result.after.shape == result.before.shape and result.after.std() > 0
+
+
 def test_symmetry_orders_of_the_objects(scenario):
     assert symmetry_order(scenario.object("screw_nut").outline_m()) == 6
     assert symmetry_order(np.asarray(scenario.calibration.outline)) == 2

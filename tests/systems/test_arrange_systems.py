@@ -200,3 +200,31 @@ def test_after_a_good_grasp_check_the_camera_is_not_wanted_until_the_look_afterw
     status = sequencer.GetOutputPort("status").Eval(context)
     assert status.phase == "execute" and status.grasp_ok
     assert not sequencer.GetOutputPort("camera_wanted").Eval(context)
+
+
+def test_camera_wanted_within_looks_ahead_to_the_grasp_and_the_plan_end():
+    """What the arrangement loop asks between its 50 ms steps to keep the render engine:
+    the window of ``camera_wanted`` a horizon ahead, and the end of the plan (entering
+    ``verify`` evaluates the relation check, which reads a frame)."""
+    from kiel_drake.systems.arrange import GraspRecord
+
+    sequencer, context, simulator = _sequencer()
+    seen = [np.zeros((8, 8), np.uint8)] * 2
+    sequencer.GetInputPort("grasp_record").FixValue(
+        context, GraspRecord(closing=True, opening=0.0293, images=seen))
+    assert sequencer.camera_wanted_within(context, 0.07)  # settling
+    simulator.AdvanceTo(0.5)
+    status = sequencer.GetOutputPort("status").Eval(context)
+    closing = status.t0 + status.plan.marks["closing"]
+    simulator.AdvanceTo(closing - 0.4)
+    assert not sequencer.camera_wanted_within(context, 0.07)
+    assert sequencer.camera_wanted_within(context, 0.12)  # wanted from closing - 0.3
+    assert not sequencer.GetOutputPort("camera_wanted").Eval(context)  # not yet now
+    simulator.AdvanceTo(closing + 1.3)  # the grasp checked good: nothing to see
+    assert not sequencer.camera_wanted_within(context, 0.07)
+    end = status.t0 + status.plan.duration
+    simulator.AdvanceTo(end - 0.1)
+    assert sequencer.GetOutputPort("status").Eval(context).phase == "execute"
+    assert not sequencer.GetOutputPort("camera_wanted").Eval(context)
+    assert not sequencer.camera_wanted_within(context, 0.07)
+    assert sequencer.camera_wanted_within(context, 0.12)  # the plan's end within it

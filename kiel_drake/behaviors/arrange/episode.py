@@ -7,7 +7,10 @@ closing gripper and the sequencer checks the grasp with it; a FrameMonitor judge
 frames a decision may use (dropped, frozen, brightness jump: no decision is taken on it,
 issue 18): the sequencer's ``camera_wanted`` says which, so the camera (rendered 2× and
 averaged down, ``camera_supersample``) renders 27 frames of a 16 s trial, not 165 (a
-faulty camera's CameraFaults keeps only the frames looked at, too); the RelationChecker
+faulty camera's CameraFaults keeps only the frames looked at, too), and the render engine is
+in the Context only while frames may be read (:meth:`ArrangeLoop._camera_when_wanted`: the
+scene's perception geometries are not moved at every physics step, 12 % less CPU a trial,
+the same trials); the RelationChecker
 looks at the result with the arm back home, and the sequencer declares success only when
 the camera sees the relation restored. Where the objects are comes
 only from the camera (the arm waits at its home pose, out of view, while the image is
@@ -25,6 +28,7 @@ Ground truth (``body_poses``) is read only to measure the restored relation
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -48,9 +52,9 @@ from kiel_drake.behaviors.arrange.scene import RelationSpec, scene_object
 from kiel_drake.behaviors.arrange.snapshots import parked, supersampled_overhead
 from kiel_drake.planning.geometry import relative_pose
 from kiel_drake.planning.grasp import FingerPlates
-from kiel_drake.robot.resting import RestingBodies
+from kiel_drake.robot.resting import WAKE_CHECK, RestingBodies
 from kiel_drake.robot.scenario_edit import with_objects
-from kiel_drake.robot.station import build_station, station_plant
+from kiel_drake.robot.station import Renderers, build_station, station_plant
 from kiel_drake.systems.arrange import (
     Arrangement,
     GraspedObjectDetector,
@@ -182,7 +186,7 @@ class ArrangeLoop:
         # A noisy camera's frozen frames are identical to the previous one; a noise-free
         # camera on a still scene gives identical frames legitimately (faults.noise is the
         # camera's sensor noise).
-        monitor = builder.AddNamedSystem("frame_monitor", FrameMonitor(
+        monitor = self._monitor = builder.AddNamedSystem("frame_monitor", FrameMonitor(
             period=1.0 / camera.fps, offset=0.03,
             check_frozen=faults.noise > 0 or faults.burst > 0))
         builder.Connect(image_port, monitor.GetInputPort("grey_image"))
@@ -235,6 +239,7 @@ class ArrangeLoop:
         self.diagram.set_name("arrange")
         self._simulator = Simulator(self.diagram)
         self._plant = station_plant(self._station)
+        self._renderers = Renderers(self._station, list(rendered.cameras))
         self._bodies = {o.name: self._plant.GetBodyByName(o.name) for o in scenario.objects}
         self._models = {name: self._plant.GetModelInstanceName(body.model_instance())
                         for name, body in self._bodies.items()}
@@ -277,13 +282,16 @@ class ArrangeLoop:
         self._simulator.Initialize()
 
         wall = time.perf_counter()
-        self._resting.advance(self._simulator, on_table, start_time + 0.5)
+        advance = functools.partial(self._resting.advance, self._simulator, on_table,
+                                    between=self._camera_when_wanted)
+        advance(start_time + 0.5)
         status = self._status(context)
         while (status.phase in ("settle", "execute", "verify")
                and context.get_time() < start_time + TIME_LIMIT):
-            self._resting.advance(self._simulator, on_table, context.get_time() + 1.0)
+            advance(context.get_time() + 1.0)
             status = self._status(context)
-        self._resting.advance(self._simulator, on_table, context.get_time() + 0.3)
+        advance(context.get_time() + 0.3)
+        self._renderers.on(context)
         wall = time.perf_counter() - wall
         status = self._status(context)
         shots = self._recorder.get_output_port().Eval(
@@ -326,6 +334,27 @@ class ArrangeLoop:
             final_heights={n: z - table for n, (_, z) in final.items()},
             before=before, after=after, arrangement=arrangement, grasp_record=record,
             sim_time=context.get_time() - start_time, wall_time=wall)
+
+    def _camera_when_wanted(self, root_context) -> None:
+        """The render engine in the Context only while a frame may be read.
+
+        Called every :data:`~kiel_drake.robot.resting.WAKE_CHECK` (50 ms) of simulated time
+        between the steps. The sequencer's ``camera_wanted`` (which the FrameMonitor's reads
+        follow) can turn True only with the clock between two of its updates, and the other
+        systems that read frames do so while it is True; so the engine is put back when it
+        is wanted within the next check and a margin (with camera faults also while the
+        FrameMonitor has just looked: the CameraFaults stage keeps that frame at the next
+        0.1 s), and is absent otherwise (SceneGraph
+        not moving the scene's perception geometries at every step). A frame asked for
+        without it raises (no silent blank image).
+        """
+        context = self._sequencer.GetMyContextFromRoot(root_context)
+        wanted = self._sequencer.camera_wanted_within(context, WAKE_CHECK + 0.02)
+        if self._faults is not None and not wanted:
+            # a faulty camera keeps the frame at the next 0.1 s after the monitor looked
+            wanted = bool(self._monitor.GetOutputPort("looked").Eval(
+                self._monitor.GetMyContextFromRoot(root_context)))
+        (self._renderers.on if wanted else self._renderers.off)(root_context)
 
     def _faults_context(self, context):
         system = self._image.get_system()
