@@ -487,9 +487,9 @@ class TaskSequencer(LeafSystem):
     within ``position_tolerance`` mm and ``rotation_tolerance`` degrees.
 
     ``camera_wanted`` (bool) is True while a decision may need the camera's frame: before
-    and at the look, from 0.3 s before the fingers close until the grasp is checked (at the
-    latest ``wait_limit`` after its time), and in the look afterwards (a FrameMonitor's
-    ``watch``).
+    and at the look, from 0.3 s before the fingers close until the GraspedObjectDetector
+    holds its two images (at the latest until the grasp check, ``wait_limit`` after its
+    time), and in the look afterwards (a FrameMonitor's ``watch``).
     """
 
     def __init__(self, q_home: np.ndarray, *, grasp_height: float, opening: float = 0.065,
@@ -505,7 +505,8 @@ class TaskSequencer(LeafSystem):
         self._wait_limit = float(wait_limit)
         self._tolerances = (float(position_tolerance), float(rotation_tolerance))
         self.DeclareAbstractInputPort("arrangement", AbstractValue.Make(Arrangement(False, "")))
-        self.DeclareAbstractInputPort("grasp_record", AbstractValue.Make(GraspRecord()))
+        self._record = self.DeclareAbstractInputPort("grasp_record",
+                                                     AbstractValue.Make(GraspRecord()))
         self._frame_ok = self.DeclareAbstractInputPort("frame_ok", AbstractValue.Make(True))
         self._check = self.DeclareAbstractInputPort("relation_check", AbstractValue.Make([]))
         self._status = self.DeclareAbstractState(AbstractValue.Make(SequencerStatus()))
@@ -516,8 +517,9 @@ class TaskSequencer(LeafSystem):
         self.DeclareVectorOutputPort("rx90.position", 6, self._calc_q, tickets)
         self.DeclareVectorOutputPort("gripper.position", 1, self._calc_gripper, tickets)
         self.DeclareStateOutputPort("status", self._status)
-        self.DeclareAbstractOutputPort("camera_wanted", lambda: AbstractValue.Make(True),
-                                       self._calc_wanted, tickets)
+        self.DeclareAbstractOutputPort(
+            "camera_wanted", lambda: AbstractValue.Make(True), self._calc_wanted,
+            tickets | {self.input_port_ticket(self._record.get_index())})
 
     def set_start_time(self, context, start: float) -> None:
         """Begin the episode at time ``start`` (the look comes ``look_time`` after it)."""
@@ -640,21 +642,24 @@ class TaskSequencer(LeafSystem):
                 new.skipped_frames += 1
         state.get_mutable_abstract_state(self._status).set_value(new)
 
-    def _wanted(self, s: SequencerStatus, t: float, horizon: float = 0.0) -> bool:
+    def _wanted(self, context, s: SequencerStatus, t: float, horizon: float = 0.0) -> bool:
         if s.phase in ("settle", "verify"):
             return True
         if s.phase == "execute" and s.plan is not None:
             local = t - s.t0
             closing = s.plan.marks["closing"]
-            # the detector's two images until the grasp is checked (see _update), waiting
-            # for them at most wait_limit
+            # the detector's two images until it holds them (then nothing is looked at
+            # until the grasp check reads its record), waiting for them at most wait_limit
+            record = self._record.Eval(context) if self._record.HasValue(context) else None
+            if record is not None and record.closing and len(record.images) >= 2:
+                return False
             return (not s.grasp_checked
                     and closing - 0.3 <= local + horizon and local <= closing + 1.2
                     + self._wait_limit)
         return False
 
     def _calc_wanted(self, context, output: AbstractValue) -> None:
-        output.set_value(self._wanted(self._status_of(context), context.get_time()))
+        output.set_value(self._wanted(context, self._status_of(context), context.get_time()))
 
     def camera_wanted_within(self, context, horizon: float) -> bool:
         """Whether ``camera_wanted`` is True now or within ``horizon`` s of simulated time,
@@ -668,7 +673,7 @@ class TaskSequencer(LeafSystem):
         if s.phase == "execute" and s.plan is not None and (
                 t - s.t0 + horizon >= s.plan.duration):
             return True
-        return self._wanted(s, t, float(horizon))
+        return self._wanted(context, s, t, float(horizon))
 
     def _local(self, context, s: SequencerStatus) -> float:
         local = min(context.get_time() - s.t0, s.plan.duration)

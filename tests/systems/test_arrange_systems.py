@@ -166,7 +166,11 @@ def test_a_small_nut_is_six_fold_though_its_corners_scatter_by_a_pixel(seed):
 
 
 def test_the_camera_is_wanted_at_the_look_the_grasp_check_and_the_look_afterwards():
+    from kiel_drake.systems.arrange import GraspRecord
+
     sequencer, context, simulator = _sequencer()
+    record = sequencer.GetInputPort("grasp_record")
+    record.FixValue(context, GraspRecord())  # the detector has seen nothing yet
 
     def wanted():
         return sequencer.GetOutputPort("camera_wanted").Eval(context)
@@ -179,9 +183,14 @@ def test_the_camera_is_wanted_at_the_look_the_grasp_check_and_the_look_afterward
     simulator.AdvanceTo(closing - 0.35)
     assert not wanted()
     simulator.AdvanceTo(closing - 0.25)
-    assert wanted()  # the detector's images and the grasp check
+    assert wanted()  # for the detector's two images
+    simulator.AdvanceTo(closing + 0.5)
+    assert wanted()
+    seen = [np.zeros((8, 8), np.uint8)] * 2
+    record.FixValue(context, GraspRecord(closing=True, opening=0.020, images=seen))
+    assert not wanted()  # it holds them: nothing to look at until the grasp check
     simulator.AdvanceTo(closing + 1.15)
-    assert wanted() and not sequencer.GetOutputPort("status").Eval(context).grasp_checked
+    assert not sequencer.GetOutputPort("status").Eval(context).grasp_checked
     simulator.AdvanceTo(closing + 1.3)
     status = sequencer.GetOutputPort("status").Eval(context)
     assert status.phase == "stopped" and not wanted()  # a declared failure: nothing to see
@@ -209,9 +218,8 @@ def test_camera_wanted_within_looks_ahead_to_the_grasp_and_the_plan_end():
     from kiel_drake.systems.arrange import GraspRecord
 
     sequencer, context, simulator = _sequencer()
-    seen = [np.zeros((8, 8), np.uint8)] * 2
-    sequencer.GetInputPort("grasp_record").FixValue(
-        context, GraspRecord(closing=True, opening=0.0293, images=seen))
+    record = sequencer.GetInputPort("grasp_record")
+    record.FixValue(context, GraspRecord())
     assert sequencer.camera_wanted_within(context, 0.07)  # settling
     simulator.AdvanceTo(0.5)
     status = sequencer.GetOutputPort("status").Eval(context)
@@ -220,6 +228,8 @@ def test_camera_wanted_within_looks_ahead_to_the_grasp_and_the_plan_end():
     assert not sequencer.camera_wanted_within(context, 0.07)
     assert sequencer.camera_wanted_within(context, 0.12)  # wanted from closing - 0.3
     assert not sequencer.GetOutputPort("camera_wanted").Eval(context)  # not yet now
+    seen = [np.zeros((8, 8), np.uint8)] * 2
+    record.FixValue(context, GraspRecord(closing=True, opening=0.0293, images=seen))
     simulator.AdvanceTo(closing + 1.3)  # the grasp checked good: nothing to see
     assert not sequencer.camera_wanted_within(context, 0.07)
     end = status.t0 + status.plan.duration
