@@ -6,7 +6,7 @@ One Diagram: overhead camera → GreyCamera [→ CameraFaults] → ObjectExtract
 closing gripper and the sequencer checks the grasp with it; a FrameMonitor judges the
 frames a decision may use (dropped, frozen, brightness jump: no decision is taken on it,
 issue 18): the sequencer's ``camera_wanted`` says which, so the camera (rendered 2× and
-averaged down, ``camera_supersample``) renders 27 frames of a 16 s trial, not 165 (a
+averaged down, ``camera_supersample``) renders 19 frames of a 9.8 s trial, not 98 (a
 faulty camera's CameraFaults keeps only the frames looked at, too), and the render engine is
 in the Context only while frames may be read (:meth:`ArrangeLoop._camera_when_wanted`: the
 scene's perception geometries are not moved at every physics step, 12 % less CPU a trial,
